@@ -56,9 +56,15 @@ from .dynamics import (
     P_WR,
     ROLLING,
     SLIDING,
-    contact_rhs_nb,
-    rhs_free_nb,
+    contact_derivatives,
+    free_derivatives,
+    param_tuple,
+    state_tuple,
 )
+
+_JIT = {"cache": True, "error_model": "numpy"}
+# error_model="numpy": a division by zero gives inf/nan, which the step control rejects
+# as a non-finite step, instead of a checked Python exception in every division.
 
 
 # --------------------------------------------------------------------------- cache stamp
@@ -154,15 +160,18 @@ N_SUB = 8  # sub-samples of the dense output per step for event detection
 
 
 # --------------------------------------------------------------------------- small pieces
-@njit(cache=True, inline="always")
-def _f(t, y, p, u, mode, sigma, dy, forces):  # pragma: no cover - compiled
+@njit(inline="always", **_JIT)
+def _f(t, y, p, u, mode, sigma):  # pragma: no cover - compiled
+    """ẏ (8-tuple) of the state tuple ``y`` in contact mode ``mode``."""
     if mode == FREE:
-        rhs_free_nb(t, y, p, u, dy)
-    else:
-        contact_rhs_nb(t, y, p, u, mode, sigma, dy, forces)
+        return free_derivatives(t, y, p, u)
+    return contact_derivatives(t, y, p, u, mode, sigma)[0]
 
 
-@njit(cache=True, inline="always")
+# Helpers that take arrays are ordinary (not numba-inlined) functions: numba's inlining
+# of a function with array arguments adds an atomic reference-count pair per argument
+# and call, which cost more than the arithmetic here; LLVM still inlines small ones.
+@njit(**_JIT)
 def _dense_component(s, y_old, F, i):  # pragma: no cover - compiled
     """Component ``i`` of the DOP853 interpolant at fraction ``s`` of the step."""
     acc = 0.0
@@ -175,20 +184,21 @@ def _dense_component(s, y_old, F, i):  # pragma: no cover - compiled
     return acc + y_old[i]
 
 
-@njit(cache=True, inline="always")
+@njit(**_JIT)
 def _dense(s, y_old, F, out):  # pragma: no cover - compiled
     """DOP853 interpolant at fraction ``s`` of the step (scipy's Dop853DenseOutput)."""
     for i in range(NX):
         out[i] = _dense_component(s, y_old, F, i)
 
 
-@njit(cache=True, inline="always")
+@njit(**_JIT)
 def _dense_row(s, y_old, F, out, k):  # pragma: no cover - compiled
-    """:func:`_dense` written straight into row ``k`` of ``out`` (a view, no copy)."""
-    _dense(s, y_old, F, out[k])
+    """:func:`_dense` written straight into row ``k`` of ``out``."""
+    for i in range(NX):
+        out[k, i] = _dense_component(s, y_old, F, i)
 
 
-@njit(cache=True, inline="always")
+@njit(**_JIT)
 def _dense_r2(s, y_old, F):  # pragma: no cover - compiled
     """x² + y² of the interpolant (only the two position components)."""
     x = _dense_component(s, y_old, F, 0)
@@ -196,22 +206,15 @@ def _dense_r2(s, y_old, F):  # pragma: no cover - compiled
     return x * x + y * y
 
 
-@njit(cache=True)
-def _norm(v, n):  # pragma: no cover - compiled
-    acc = 0.0
-    for i in range(n):
-        acc += v[i] * v[i]
-    return math.sqrt(acc / n)
-
-
-@njit(cache=True)
-def _contact_g(which, t, y, p, u, mode, sigma, dy, forces):  # pragma: no cover - compiled
-    """Contact-mode event functions; an event is a crossing from > 0 to <= 0.
+@njit(**_JIT)
+def _contact_g(which, t, y, p, u, mode, sigma):  # pragma: no cover - compiled
+    """Contact-mode event functions of the state tuple ``y``; an event is a crossing
+    from > 0 to <= 0.
 
     which 0: normal force F_r (leave the wall); 1 (rolling): μ F_r - |F_θ| (start to
     slide); 1 (sliding): σ S (sliding velocity reaches zero).
     """
-    contact_rhs_nb(t, y, p, u, mode, sigma, dy, forces)
+    _, forces = contact_derivatives(t, y, p, u, mode, sigma)
     if which == 0:
         return forces[0]
     if mode == ROLLING:
@@ -219,7 +222,7 @@ def _contact_g(which, t, y, p, u, mode, sigma, dy, forces):  # pragma: no cover 
     return sigma * forces[2]
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def _project_on_wall(y, p, mode, scale):  # pragma: no cover - compiled
     """Put the centre at r = scale·b_c with zero radial velocity (and S = 0 when rolling)."""
     r = math.sqrt(y[0] * y[0] + y[1] * y[1])
@@ -232,7 +235,7 @@ def _project_on_wall(y, p, mode, scale):  # pragma: no cover - compiled
     y[2], y[3] = -vt * ery, vt * erx
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def _log_event(
     ev, wi, t, kind, mode, e, pr, pt, before, after, resid, theta, gval
 ):  # pragma: no cover
@@ -260,9 +263,9 @@ def _log_event(
     return ev
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def _locate(
-    kind, s_lo, s_hi, g_lo, g_hi, y_old, F, t_old, h, p, u, mode, sigma, ytmp, dy, forces, tol_s
+    kind, s_lo, s_hi, g_lo, g_hi, y_old, F, t_old, h, p, u, mode, sigma, ytmp, tol_s
 ):  # pragma: no cover
     """Bracketing root of an event function on the interpolant (Illinois false position).
 
@@ -285,7 +288,7 @@ def _locate(
             crossed = g >= 0.0
         else:
             _dense(s, y_old, F, ytmp)
-            g = _contact_g(kind, t_old + s * h, ytmp, p, u, mode, sigma, dy, forces)
+            g = _contact_g(kind, t_old + s * h, state_tuple(ytmp), p, u, mode, sigma)
             crossed = g <= 0.0
         if crossed:
             s_hi, g_hi = s, g
@@ -302,7 +305,7 @@ def _locate(
     return s_lo, s_hi
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def _wall_crossing(y_old, F, p):  # pragma: no cover - compiled
     """First s in (0, 1] where r reaches b_c on the interpolant, or -1.
 
@@ -362,9 +365,9 @@ def _wall_crossing(y_old, F, p):  # pragma: no cover - compiled
     return k0 / N_SUB, s_top, _dense_r2(k0 / N_SUB, y_old, F) - bc2, g_top
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def _golden(
-    which, a, b, maximize, y_old, F, t, h, p, u, mode, sigma, ytmp, dy, forces
+    which, a, b, maximize, y_old, F, t, h, p, u, mode, sigma, ytmp
 ):  # pragma: no cover - compiled
     """Golden-section search of the extremum of a contact function on [a, b].
 
@@ -376,9 +379,9 @@ def _golden(
     c1 = b - gr * (b - a)
     c2 = a + gr * (b - a)
     _dense(c1, y_old, F, ytmp)
-    g1 = _contact_g(which, t + c1 * h, ytmp, p, u, mode, sigma, dy, forces)
+    g1 = _contact_g(which, t + c1 * h, state_tuple(ytmp), p, u, mode, sigma)
     _dense(c2, y_old, F, ytmp)
-    g2 = _contact_g(which, t + c2 * h, ytmp, p, u, mode, sigma, dy, forces)
+    g2 = _contact_g(which, t + c2 * h, state_tuple(ytmp), p, u, mode, sigma)
     for _ in range(60):
         if maximize and (g1 > 0.0 or g2 > 0.0):
             break
@@ -390,12 +393,12 @@ def _golden(
             b, c2, g2 = c2, c1, g1
             c1 = b - gr * (b - a)
             _dense(c1, y_old, F, ytmp)
-            g1 = _contact_g(which, t + c1 * h, ytmp, p, u, mode, sigma, dy, forces)
+            g1 = _contact_g(which, t + c1 * h, state_tuple(ytmp), p, u, mode, sigma)
         else:
             a, c1, g1 = c1, c2, g2
             c2 = a + gr * (b - a)
             _dense(c2, y_old, F, ytmp)
-            g2 = _contact_g(which, t + c2 * h, ytmp, p, u, mode, sigma, dy, forces)
+            g2 = _contact_g(which, t + c2 * h, state_tuple(ytmp), p, u, mode, sigma)
     if maximize:
         return (c1, g1) if g1 >= g2 else (c2, g2)
     return (c1, g1) if g1 <= g2 else (c2, g2)
@@ -406,9 +409,9 @@ DIP_FRACTION = 0.05
 magnitude in the step gets an interior minimum search (a dip between samples)."""
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def _contact_crossing(
-    which, y_old, F, t, h, p, u, mode, sigma, ytmp, dy, forces, gs
+    which, y_old, F, t, h, p, u, mode, sigma, ytmp, gs
 ):  # pragma: no cover - compiled
     """First crossing of contact function ``which`` from > 0 to <= 0 in the step.
 
@@ -424,17 +427,17 @@ def _contact_crossing(
 
     Returns (s_lo, s_hi, g_lo, g_hi) with g_lo > 0 >= g_hi, or s_hi = -1 (none).
     """
-    gs[0] = _contact_g(which, t, y_old, p, u, mode, sigma, dy, forces)
+    gs[0] = _contact_g(which, t, state_tuple(y_old), p, u, mode, sigma)
     for k in range(1, N_SUB + 1):
         _dense(k / N_SUB, y_old, F, ytmp)
-        gs[k] = _contact_g(which, t + k / N_SUB * h, ytmp, p, u, mode, sigma, dy, forces)
+        gs[k] = _contact_g(which, t + k / N_SUB * h, state_tuple(ytmp), p, u, mode, sigma)
     k_first = 0
     if not gs[0] > 0.0:
         if gs[1] > 0.0:
             k_first = 1
         else:
             s_top, g_top = _golden(
-                which, 0.0, 1.0 / N_SUB, True, y_old, F, t, h, p, u, mode, sigma, ytmp, dy, forces
+                which, 0.0, 1.0 / N_SUB, True, y_old, F, t, h, p, u, mode, sigma, ytmp
             )
             if g_top > 0.0:
                 return s_top, 1.0 / N_SUB, g_top, gs[1]
@@ -452,7 +455,7 @@ def _contact_crossing(
         return 0.0, -1.0, 0.0, 0.0
     a = max(k_min - 1, k_first) / N_SUB
     b = min(k_min + 1, N_SUB) / N_SUB
-    s_dip, g_dip = _golden(which, a, b, False, y_old, F, t, h, p, u, mode, sigma, ytmp, dy, forces)
+    s_dip, g_dip = _golden(which, a, b, False, y_old, F, t, h, p, u, mode, sigma, ytmp)
     if g_dip > 0.0:
         return 0.0, -1.0, 0.0, 0.0
     k_lo = max(math.floor(s_dip * N_SUB), k_first)
@@ -461,7 +464,7 @@ def _contact_crossing(
     return k_lo / N_SUB, s_dip, gs[k_lo], g_dip
 
 
-@njit(cache=True, inline="always")
+@njit(**_JIT)
 def _wall_out_of_reach(y, y_new, K, h, bc):  # pragma: no cover - compiled
     """True when the step certainly stays inside 0.98 b_c.
 
@@ -476,19 +479,21 @@ def _wall_out_of_reach(y, y_new, K, h, bc):  # pragma: no cover - compiled
     return r_end + 0.625 * h * math.sqrt(v2) < 0.98 * bc
 
 
-@njit(cache=True)
-def _f_call(t, y, p, u, mode, sigma, dy, forces):  # pragma: no cover - compiled
-    """Out-of-line right-hand side for the rare call sites (keeps compile time down)."""
-    _f(t, y, p, u, mode, sigma, dy, forces)
+@njit(**_JIT)
+def _f_call(t, y, p, u, mode, sigma, dy):  # pragma: no cover - compiled
+    """Out-of-line right-hand side of the state array ``y`` into ``dy``, for the rare
+    call sites (keeps compile time down)."""
+    d = _f(t, state_tuple(y), p, u, mode, sigma)
+    for i in range(NX):
+        dy[i] = d[i]
 
 
-@njit(cache=True)
-def _rk_step(t, y, f, h, p, u, mode, sigma, K, ytmp, y_new, dy, forces):  # pragma: no cover
+@njit(**_JIT)
+def _rk_step(t, y, f, h, p, u, mode, sigma, K, ytmp, y_new):  # pragma: no cover
     """One DOP853 step: stages K[0..12] and the 8th-order solution ``y_new``.
 
-    The right-hand side is inlined here (a numba call with array arguments costs
-    several times the right-hand side itself); this function and
-    :func:`_dense_stages` are the only places it is expanded.
+    The right-hand side is inlined here; this function and :func:`_dense_stages` are
+    the only places it is expanded.
     """
     for i in range(NX):
         K[0, i] = f[i]
@@ -507,15 +512,15 @@ def _rk_step(t, y, f, h, p, u, mode, sigma, K, ytmp, y_new, dy, forces):  # prag
         for i in range(NX):
             ytmp[i] = y[i] + h * ytmp[i]
         tc = t + h if s == N_STAGES else t + C[s] * h
-        _f(tc, ytmp, p, u, mode, sigma, dy, forces)
+        d = _f(tc, state_tuple(ytmp), p, u, mode, sigma)
         for i in range(NX):
-            K[s, i] = dy[i]
+            K[s, i] = d[i]
     for i in range(NX):
         y_new[i] = ytmp[i]
 
 
-@njit(cache=True)
-def _dense_stages(t, y, h, p, u, mode, sigma, K, ytmp, dy, forces):  # pragma: no cover
+@njit(**_JIT)
+def _dense_stages(t, y, h, p, u, mode, sigma, K, ytmp):  # pragma: no cover
     """The three extra stages K[13..15] of the DOP853 interpolant."""
     for s in range(N_STAGES + 1, N_EXT):
         for i in range(NX):
@@ -527,15 +532,15 @@ def _dense_stages(t, y, h, p, u, mode, sigma, K, ytmp, dy, forces):  # pragma: n
                     ytmp[i] += a * K[j, i]
         for i in range(NX):
             ytmp[i] = y[i] + h * ytmp[i]
-        _f(t + C[s] * h, ytmp, p, u, mode, sigma, dy, forces)
+        d = _f(t + C[s] * h, state_tuple(ytmp), p, u, mode, sigma)
         for i in range(NX):
-            K[s, i] = dy[i]
+            K[s, i] = d[i]
 
 
 # --------------------------------------------------------------------------- the stepper
-@njit(cache=True)
+@njit(**_JIT)
 def _initial_step(
-    t, y, f, p, u, mode, sigma, atol, rtolv, t_stop, ytmp, dy, forces
+    t, y, f, p, u, mode, sigma, atol, rtolv, t_stop, ytmp, dy
 ):  # pragma: no cover
     sc = np.empty(NX)
     for i in range(NX):
@@ -551,7 +556,7 @@ def _initial_step(
     h0 = min(h0, t_stop - t)
     for i in range(NX):
         ytmp[i] = y[i] + h0 * f[i]
-    _f_call(t + h0, ytmp, p, u, mode, sigma, dy, forces)
+    _f_call(t + h0, ytmp, p, u, mode, sigma, dy)
     d2 = 0.0
     for i in range(NX):
         d2 += ((dy[i] - f[i]) / sc[i]) ** 2
@@ -563,23 +568,24 @@ def _initial_step(
     return min(100.0 * h0, h1)
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True, **_JIT)
 def advance(
-    y, f, ws, wi, p, opt, atol, rtolv, out_t, out_y, out_mode, out_u, ev, t_stop
+    y, f, ws, wi, p_packed, opt, atol, rtolv, out_t, out_y, out_mode, out_u, ev, t_stop
 ):  # pragma: no cover
     """Integrate from ``ws[WS_T]`` to ``t_stop`` with the motor torque ``ws[WS_U]`` held.
 
     Updates ``y``, ``f``, ``ws``, ``wi`` in place, writes the output samples whose
     times ``out_t`` fall in the interval, logs events, and returns the event buffer
     (reallocated when it fills).  Stops early with ``wi[WI_STATUS]`` set on a failure.
+    ``p_packed`` is :attr:`drillctl.dynamics.PlantModel.packed`.
     """
+    p = param_tuple(p_packed)
     K = np.empty((N_EXT, NX))
     Fd = np.empty((N_POW, NX))
     y_new = np.empty(NX)
     y_old = np.empty(NX)
     ytmp = np.empty(NX)
     dy = np.empty(NX)
-    forces = np.empty(4)
     before = np.empty(NX)
     a5v = np.empty(NX)
     a3v = np.empty(NX)
@@ -595,14 +601,14 @@ def advance(
     mode = wi[WI_MODE]
     sigma = ws[WS_SIGMA]
     if wi[WI_FVALID] == 0:
-        _f_call(t, y, p, u, mode, sigma, f, forces)
+        _f_call(t, y, p, u, mode, sigma, f)
         wi[WI_NFEV] += 1
         wi[WI_FVALID] = 1
     if t >= t_stop:
         return ev
     if ws[WS_H] <= 0.0:
         ws[WS_H] = min(
-            _initial_step(t, y, f, p, u, mode, sigma, atol, rtolv, t_stop, ytmp, dy, forces),
+            _initial_step(t, y, f, p, u, mode, sigma, atol, rtolv, t_stop, ytmp, dy),
             opt[O_MAX_STEP],
         )
         wi[WI_NFEV] += 1
@@ -624,7 +630,7 @@ def advance(
             wi[WI_STATUS] = ST_STEP_TOO_SMALL
             break
         # ---- one DOP853 step
-        _rk_step(t, y, f, h, p, u, mode, sigma, K, ytmp, y_new, dy, forces)
+        _rk_step(t, y, f, h, p, u, mode, sigma, K, ytmp, y_new)
         wi[WI_NFEV] += N_STAGES
         # ---- error norm (scipy's DOP853 estimate)
         e5 = 0.0
@@ -684,7 +690,7 @@ def advance(
                 quiet = wi[WI_NOUT] >= n_out or out_t[wi[WI_NOUT]] > t_hi
         if not quiet:
             # ---- dense output: three extra stages
-            _dense_stages(t, y, h, p, u, mode, sigma, K, ytmp, dy, forces)
+            _dense_stages(t, y, h, p, u, mode, sigma, K, ytmp)
             wi[WI_NFEV] += N_EXT - N_STAGES - 1
             for i in range(NX):
                 dlt = y_new[i] - y[i]
@@ -724,8 +730,6 @@ def advance(
                         mode,
                         sigma,
                         ytmp,
-                        dy,
-                        forces,
                         tol_s,
                     )
                     ev_kind = -1
@@ -734,7 +738,7 @@ def advance(
                 # the restart state is the crossed side, where the new mode is consistent
                 for which in range(2):
                     s_lo, s_hi, g_lo, g_hi = _contact_crossing(
-                        which, y_old, Fd, t, h, p, u, mode, sigma, ytmp, dy, forces, gsub
+                        which, y_old, Fd, t, h, p, u, mode, sigma, ytmp, gsub
                     )
                     if s_hi < 0.0 or s_lo >= s_ev:
                         continue
@@ -743,7 +747,7 @@ def advance(
                     else:
                         _, s_out = _locate(
                             which, s_lo, s_hi, g_lo, g_hi, y_old, Fd, t, h, p, u, mode, sigma,
-                            ytmp, dy, forces, tol_s,
+                            ytmp, tol_s,
                         )  # fmt: skip
                     if s_out < s_ev:
                         s_ev, ev_kind = s_out, which
@@ -809,7 +813,7 @@ def advance(
                     ytmp[5] += dph
                 _project_on_wall(ytmp, p, FREE, 1.0)
                 S1 = (ytmp[0] * ytmp[3] - ytmp[1] * ytmp[2]) / bc + p[P_R] * ytmp[5]
-                contact_rhs_nb(t, ytmp, p, u, ROLLING, 1.0, dy, forces)
+                _, forces = contact_derivatives(t, state_tuple(ytmp), p, u, ROLLING, 1.0)
                 fr_roll, ft_roll = forces[0], forces[3]
                 if abs(S1) <= opt[O_S_TOL] and fr_roll > 0.0 and abs(ft_roll) <= mu * fr_roll:
                     mode = ROLLING
@@ -821,7 +825,7 @@ def advance(
                         if abs(S1) > opt[O_S_TOL]
                         else (-1.0 if ft_roll > 0.0 else 1.0)
                     )
-                    contact_rhs_nb(t, ytmp, p, u, SLIDING, sg, dy, forces)
+                    _, forces = contact_derivatives(t, state_tuple(ytmp), p, u, SLIDING, sg)
                     if forces[0] > 0.0:
                         mode = SLIDING
                         sigma = sg
@@ -867,7 +871,7 @@ def advance(
                     y[1] *= shrink
         else:
             # a contact event, located at the crossed side of its bracket
-            gval = _contact_g(ev_kind, t, y, p, u, mode, sigma, dy, forces)
+            gval = _contact_g(ev_kind, t, state_tuple(y), p, u, mode, sigma)
             if ev_kind == 0:
                 # normal force turns tensile: leave the wall, just inside the clearance
                 mode = FREE
@@ -878,7 +882,7 @@ def advance(
                     ev, wi, t, EV_CONTACT_END, 0, 0.0, 0.0, 0.0, before, y, r - bc, theta, gval
                 )
             else:
-                contact_rhs_nb(t, y, p, u, ROLLING, 1.0, dy, forces)
+                _, forces = contact_derivatives(t, state_tuple(y), p, u, ROLLING, 1.0)
                 fr, ft_roll = forces[0], forces[3]
                 if mode == ROLLING:
                     mode = SLIDING
@@ -894,7 +898,7 @@ def advance(
                 ev = _log_event(ev, wi, t, kind, 0, 0.0, 0.0, 0.0, before, y, r - bc, theta, gval)
         wi[WI_MODE] = mode
         ws[WS_SIGMA] = sigma
-        _f_call(t, y, p, u, mode, sigma, f, forces)
+        _f_call(t, y, p, u, mode, sigma, f)
         wi[WI_NFEV] += 1
         rejected = False
     ws[WS_T] = t
@@ -905,7 +909,7 @@ def advance(
 
 
 # --------------------------------------------------------------------------- closed loop
-@njit(cache=True)
+@njit(**_JIT)
 def reference_speed(t, p):  # pragma: no cover - compiled
     """ω_ref(t) = ω0 + ωa sin ωr t (rad/s)."""
     if p[P_WR] == 0.0:
@@ -913,7 +917,7 @@ def reference_speed(t, p):  # pragma: no cover - compiled
     return p[P_W0] + p[P_WA] * math.sin(p[P_WR] * t)
 
 
-@njit(cache=True)
+@njit(**_JIT)
 def measure(value, bias, noise, quant):  # pragma: no cover - compiled
     """One measured channel: true value + bias + noise, then quantized (step ``quant``)."""
     v = value + bias + noise
@@ -922,7 +926,7 @@ def measure(value, bias, noise, quant):  # pragma: no cover - compiled
     return v
 
 
-@njit(cache=True, nogil=True)
+@njit(nogil=True, **_JIT)
 def run_linear_law(
     y,
     f,

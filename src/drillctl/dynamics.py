@@ -25,8 +25,9 @@ Three implementations live here:
 * :func:`rhs` — plain NumPy/`math`, python-control's ``(t, x, u, params)`` signature
   with ``params`` a :class:`PlantModel`; the reference and the function that
   linearizations differentiate;
-* numba-compiled ``rhs_free_nb`` and ``contact_rhs_nb`` (free flight and sustained wall
-  contact, rolling or sliding) used by the hybrid integrator in :mod:`drillctl._hybrid`;
+* numba-compiled ``free_derivatives`` and ``contact_derivatives`` (free flight and
+  sustained wall contact, rolling or sliding) on tuples, used by the hybrid integrator in
+  :mod:`drillctl._hybrid`, with array forms ``rhs_free_nb`` and ``contact_rhs_nb``;
 * :func:`rhs_dimensionless` — the dimensionless form (16)–(18) as corrected (polar
   coordinates, prescribed table), used to show that both forms give one trajectory.
 """
@@ -243,7 +244,31 @@ def as_nlsys(model: PlantModel, name: str = "drillstring") -> control.NonlinearI
 
 
 # --------------------------------------------------------------------------- compiled kernels
-@njit(cache=True, inline="always")
+# The kernels work on tuples: the state ``y`` (8 floats), the packed parameters ``p``
+# (N_P floats, :func:`param_tuple`) and the results are values, not arrays.  Inlined
+# into the integrator, an array argument costs an atomic reference-count increment and
+# decrement per call, which was about half the cost of a right-hand side; tuples cost
+# nothing.  ``error_model="numpy"``: a division by zero gives inf/nan (which the
+# integrator rejects as a non-finite step) instead of a checked Python exception.
+_JIT = {"cache": True, "error_model": "numpy"}
+
+
+@njit(**_JIT)
+def param_tuple(p):  # pragma: no cover - compiled
+    """The packed parameter array (N_P,) as a tuple of floats, for the tuple kernels."""
+    return (
+        p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11],
+        p[12], p[13], p[14], p[15], p[16], p[17], p[18], p[19], p[20], p[21], p[22], p[23],
+    )  # fmt: skip
+
+
+@njit(inline="always", **_JIT)
+def state_tuple(y):  # pragma: no cover - compiled
+    """A state array (8,) as a tuple."""
+    return (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7])
+
+
+@njit(inline="always", **_JIT)
 def _drive_accel(t, y, p, u):  # pragma: no cover - compiled
     """ω̇_d: prescribed table (eq. 4 differentiated) or the drive inertia."""
     if p[P_DRIVE] != 0.0:
@@ -255,7 +280,7 @@ def _drive_accel(t, y, p, u):  # pragma: no cover - compiled
     return wa * wr * math.cos(wr * t)
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always", **_JIT)
 def _sin_multiple(n, sp, cp):  # pragma: no cover - compiled
     """sin(n φ) for a whole number n >= 1 from sin φ, cos φ (Chebyshev recurrence).
 
@@ -269,7 +294,7 @@ def _sin_multiple(n, sp, cp):  # pragma: no cover - compiled
     return s_cur
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always", **_JIT)
 def _noncontact(t, y, p, u, sp, cp):  # pragma: no cover - compiled
     """Common terms: (k, drag coefficient c_h|v|, non-contact torque, ω̇_d).
 
@@ -291,9 +316,10 @@ def _noncontact(t, y, p, u, sp, cp):  # pragma: no cover - compiled
     return k, drag, q, _drive_accel(t, y, p, u)
 
 
-@njit(cache=True, inline="always")
-def rhs_free_nb(t, y, p, u, dy):  # pragma: no cover - compiled
-    """Compiled free-flight right-hand side; writes ``dy`` (8,).  Same equations as :func:`rhs`."""
+@njit(inline="always", **_JIT)
+def free_derivatives(t, y, p, u):  # pragma: no cover - compiled
+    """Free-flight right-hand side on tuples: ``y`` (8,), ``p`` (:func:`param_tuple`)
+    -> ẏ (8-tuple).  Same equations as :func:`rhs`."""
     phi, dphi, e0, M = y[4], y[5], p[P_E0], p[P_M]
     sp, cp = math.sin(phi), math.cos(phi)
     k, drag, q, dwd = _noncontact(t, y, p, u, sp, cp)
@@ -301,23 +327,25 @@ def rhs_free_nb(t, y, p, u, dy):  # pragma: no cover - compiled
         ddphi = q / p[P_J]
     else:
         ddphi = dwd
-    dy[0] = y[2]
-    dy[1] = y[3]
-    dy[2] = e0 * (dphi * dphi * cp + ddphi * sp) - (k * y[0] + drag * y[2]) / M
-    dy[3] = e0 * (dphi * dphi * sp - ddphi * cp) - (k * y[1] + drag * y[3]) / M
-    dy[4] = dphi
-    dy[5] = ddphi
-    dy[6] = y[7]
-    dy[7] = dwd
+    return (
+        y[2],
+        y[3],
+        e0 * (dphi * dphi * cp + ddphi * sp) - (k * y[0] + drag * y[2]) / M,
+        e0 * (dphi * dphi * sp - ddphi * cp) - (k * y[1] + drag * y[3]) / M,
+        dphi,
+        ddphi,
+        y[7],
+        dwd,
+    )
 
 
-@njit(cache=True)
-def contact_rhs_nb(t, y, p, u, mode, sigma, dy, forces):  # pragma: no cover - compiled
-    """Compiled right-hand side in sustained contact with the wall (r = b_c).
+@njit(**_JIT)
+def contact_derivatives(t, y, p, u, mode, sigma):  # pragma: no cover - compiled
+    """Right-hand side in sustained contact with the wall (r = b_c), on tuples.
 
     ``mode`` is ROLLING (S = rθ̇ + Rφ̇ = 0 kept) or SLIDING (Coulomb friction
-    F_θ = -σ μ F_r, ``sigma`` = sign of S).  Writes ``dy`` (8,) and
-    ``forces = [F_r, F_θ, S, F_θ needed for rolling]`` (N, N, m/s, N); F_r > 0 means
+    F_θ = -σ μ F_r, ``sigma`` = sign of S).  Returns ``(ẏ, forces)``: ẏ (8-tuple) and
+    ``forces = (F_r, F_θ, S, F_θ needed for rolling)`` (N, N, m/s, N); F_r > 0 means
     the wall pushes the collar inward.  See ``docs/model.md``, "Sustained contact".
     """
     k, drag, q, dwd = _noncontact(t, y, p, u, math.sin(y[4]), math.cos(y[4]))
@@ -358,18 +386,27 @@ def contact_rhs_nb(t, y, p, u, mode, sigma, dy, forces):  # pragma: no cover - c
     # accelerations of the geometric centre: radial -r θ̇², tangential r θ̈
     ar = -r * dth * dth
     at = r * ddth
-    dy[0] = y[2]
-    dy[1] = y[3]
-    dy[2] = ar * er_x - at * er_y
-    dy[3] = ar * er_y + at * er_x
-    dy[4] = dphi
-    dy[5] = ddphi
-    dy[6] = y[7]
-    dy[7] = dwd
-    forces[0] = fr
-    forces[1] = ft
-    forces[2] = vt + R * dphi
-    forces[3] = ft_roll
+    dy = (y[2], y[3], ar * er_x - at * er_y, ar * er_y + at * er_x, dphi, ddphi, y[7], dwd)
+    return dy, (fr, ft, vt + R * dphi, ft_roll)
+
+
+@njit(**_JIT)
+def rhs_free_nb(t, y, p, u, dy):  # pragma: no cover - compiled
+    """Array form of :func:`free_derivatives`: state ``y`` (8,), packed ``p`` (N_P,);
+    writes ``dy`` (8,).  For callers outside the integrator (observers, tests)."""
+    d = free_derivatives(t, state_tuple(y), param_tuple(p), u)
+    for i in range(8):
+        dy[i] = d[i]
+
+
+@njit(**_JIT)
+def contact_rhs_nb(t, y, p, u, mode, sigma, dy, forces):  # pragma: no cover - compiled
+    """Array form of :func:`contact_derivatives`: writes ``dy`` (8,) and ``forces`` (4,)."""
+    d, fo = contact_derivatives(t, state_tuple(y), param_tuple(p), u, mode, sigma)
+    for i in range(8):
+        dy[i] = d[i]
+    for i in range(4):
+        forces[i] = fo[i]
 
 
 # --------------------------------------------------------------------------- dimensionless form
