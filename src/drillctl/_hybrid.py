@@ -539,9 +539,7 @@ def _dense_stages(t, y, h, p, u, mode, sigma, K, ytmp):  # pragma: no cover
 
 # --------------------------------------------------------------------------- the stepper
 @njit(**_JIT)
-def _initial_step(
-    t, y, f, p, u, mode, sigma, atol, rtolv, t_stop, ytmp, dy
-):  # pragma: no cover
+def _initial_step(t, y, f, p, u, mode, sigma, atol, rtolv, t_stop, ytmp, dy):  # pragma: no cover
     sc = np.empty(NX)
     for i in range(NX):
         sc[i] = atol[i] + abs(y[i]) * rtolv[i]

@@ -262,9 +262,13 @@ def param_tuple(p):  # pragma: no cover - compiled
     )  # fmt: skip
 
 
-@njit(inline="always", **_JIT)
+@njit(**_JIT)
 def state_tuple(y):  # pragma: no cover - compiled
-    """A state array (8,) as a tuple."""
+    """A state array (8,) as a tuple.
+
+    Deliberately not numba-inlined (LLVM inlines it): numba's own inlining of a function
+    with an array argument adds a reference-count pair around every call.
+    """
     return (y[0], y[1], y[2], y[3], y[4], y[5], y[6], y[7])
 
 
