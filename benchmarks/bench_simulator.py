@@ -2,16 +2,20 @@
 
 Run::
 
-    python benchmarks/bench_simulator.py [--t-end 100] [--repeat 3] [--scipy-budget 300]
-                                         [--output-dt 0.01]
+    python benchmarks/bench_simulator.py [--t-end 100] [--repeat 7] [--scipy-repeat 3]
+                                         [--scipy-budget 300] [--output-dt 0.01]
 
 For each scenario it prints the wall time of ``drillctl.simulate`` (the compiled
-integration alone, best of ``--repeat``, after compilation), the wall time of
-``benchmarks/scipy_reference.simulate_scipy`` (one run; a run that hits its wall-time
-or impact budget gives a lower bound on the ratio, marked ">="), their ratio, the
-impact counts of both, and the memory of the drillctl result next to its step count.
-Not a test: timings on a shared machine are noisy; only ratios measured in one run
-mean anything.
+integration alone, after compilation), the wall time of
+``benchmarks/scipy_reference.simulate_scipy`` (a run that hits its wall-time or impact
+budget gives a lower bound on the ratio, marked ">="), their ratio, the impact counts
+of both, and the memory of the drillctl result next to its step count.
+
+Both times are the best of several runs (``--repeat`` drillctl runs before and again
+after the scipy runs, ``--scipy-repeat`` scipy runs), because on a shared machine the
+speed of the same code drifts by tens of per cent over seconds: the minimum is the
+time with the least interference, and taking it on both sides keeps the ratio honest.
+Not a test: only ratios measured in one run mean anything.
 """
 
 from __future__ import annotations
@@ -46,7 +50,8 @@ def _on_wall(params: DrillstringParameters, w0: float) -> tuple[float, ...]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-end", type=float, default=100.0)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=7, help="drillctl runs before and after scipy")
+    ap.add_argument("--scipy-repeat", type=int, default=3, help="scipy runs (budget-limited: 1)")
     ap.add_argument(
         "--scipy-budget", type=float, default=300.0, help="wall-time budget of one scipy run (s)"
     )
@@ -111,27 +116,37 @@ def main() -> int:
     )
     print(header)
     print("-" * len(header))
-    for name, params, scen, ic in scenarios:
-        best = np.inf
+
+    def best_of(params, scen, n, best=np.inf):
         res = None
-        for _ in range(args.repeat):
+        for _ in range(n):
             res = simulate(params, scen, SimulationOptions(output_dt=args.output_dt))
             best = min(best, res.integration_seconds)
         assert res is not None
+        return best, res
+
+    for name, params, scen, ic in scenarios:
+        best, res = best_of(params, scen, args.repeat)
         mb = (
             res.states.nbytes + res.time.nbytes + res.events.nbytes + res.contact_state.nbytes
         ) / 1e6
         m = res.metrics
         if ref is not None and ic is not None:
-            out = ref.simulate_scipy(
-                params,
-                scen.table_speed,
-                t_end=T,
-                y0=ic,
-                max_wall_seconds=args.scipy_budget,
-                sample_rate=1.0 / args.output_dt,
-            )
-            s_time, s_imp = out["wall_seconds"], out["impacts"]
+            s_time = np.inf
+            for _ in range(max(args.scipy_repeat, 1)):
+                out = ref.simulate_scipy(
+                    params,
+                    scen.table_speed,
+                    t_end=T,
+                    y0=ic,
+                    max_wall_seconds=args.scipy_budget,
+                    sample_rate=1.0 / args.output_dt,
+                )
+                s_time = min(s_time, out["wall_seconds"])
+                if out["status"] != "success":
+                    break  # a budget-limited run is a lower bound; once is enough
+            s_imp = out["impacts"]
+            best, res = best_of(params, scen, args.repeat, best)
             mark = "" if out["status"] == "success" else ">="
             ratio = f"{mark}{s_time / best:.0f}x"
             s_txt = f"{s_time:9.2f}"
