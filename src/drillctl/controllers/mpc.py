@@ -49,8 +49,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ..errors import SolverError, bad_value
+from ..errors import DataError, SolverError, bad_value
 from ..parameters import DrillstringParameters, DriveParameters, LumpedParameters
+from .base import MEASUREMENT_LABELS
 from .lqr import LQRWeights, sampled_design_model
 from .softspeed import as_lumped
 
@@ -236,9 +237,6 @@ class MPCController:
         # rate constraints between consecutive moves (a move changes in one sample)
         self._Acon = np.eye(N) - np.eye(N, k=-1)
         self._solver = self._build_solver(N)
-        import casadi as ca
-
-        self._H_dm, self._A_dm = ca.DM(self._H), ca.DM(self._Acon)
 
         # Estimator on z = [x; d]: z⁺ = Az z + Bz u, measurement rows of [τ_s, ω_d, ω, θ]
         Az = np.zeros((n + 1, n + 1))
@@ -258,6 +256,8 @@ class MPCController:
         # Predictor-corrector: x̂⁻ = Az x̂ + Bz u;  x̂ = x̂⁻ + Lk (y − Cz x̂⁻)
         Lk, _, _ = control.dlqe(Az, Gz, Cz, np.array([[opts.process_noise_torque**2]]), Vn)
         self._Az, self._Bz, self._Cz, self._Lk = Az, Bz, Cz, np.asarray(Lk, dtype=float)
+        self._meas = slice(rows[0], rows[-1] + 1)  # the rows are consecutive: y[1:4] or y[0:2]
+        self._bind_qp_buffers()
         self.stats = MPCStats()
         self.reset()
 
@@ -291,6 +291,39 @@ class MPCController:
                 f"try solver = one of {MPC_SOLVERS}"
             ) from None
 
+    def _bind_qp_buffers(self) -> None:
+        """Preallocate the QP's inputs and outputs and bind them to a casadi FunctionBuffer.
+
+        A call of the solver with a dict of numpy arrays converts every argument to a
+        ``DM`` and every result back (≈ 0.2 ms per sample, several times the solve);
+        the buffer evaluates on these arrays in place.  ``h`` and ``a`` are written once.
+        Every array holds the nonzeros of its casadi input in column-major order.
+        """
+        import casadi as ca
+
+        S = self._solver
+        self._qp_in = {name: np.zeros(S.nnz_in(i)) for i, name in enumerate(S.name_in())}
+        self._qp_out = {name: np.zeros(S.nnz_out(i)) for i, name in enumerate(S.name_out())}
+        self._qp_in["h"][:] = np.asarray(ca.DM(self._H).nonzeros())
+        self._qp_in["a"][:] = np.asarray(ca.DM(self._Acon).nonzeros())
+        # rate bounds of moves 1..N−1 are constant; move 0's follow the last command
+        self._qp_in["lba"][:] = -self.du_max
+        self._qp_in["uba"][:] = self.du_max
+        self._qp, self._qp_eval = S.buffer()
+        for i, name in enumerate(S.name_in()):
+            if self._qp_in[name].size:  # q, p (semidefinite cones) are empty
+                self._qp.set_arg(i, memoryview(self._qp_in[name]))
+        for i, name in enumerate(S.name_out()):
+            self._qp.set_res(i, memoryview(self._qp_out[name]))
+        # per-sample work arrays of the estimator and targets
+        self._zp = np.empty(4)
+        self._zu = np.empty(4)
+        self._innov = np.empty(len(self._meas_rows))
+        self._corr = np.empty(4)
+        self._s = np.empty(4)
+        self._s_d = np.empty(4)
+        self._dx0 = np.empty(3)
+
     # ------------------------------------------------------------------ protocol
     def reset(self) -> None:
         """Back to rest: estimate zero, previous command zero, statistics cleared."""
@@ -313,7 +346,12 @@ class MPCController:
         return self._z.copy()
 
     def _update_estimate(self, y: np.ndarray) -> None:
-        ymeas = np.array([y[0], y[1], y[2], y[3]], dtype=float)[self._meas_rows]
+        if y.shape != (4,):
+            raise DataError(
+                f"y: expected {len(MEASUREMENT_LABELS)} measurements {MEASUREMENT_LABELS}, "
+                f"found shape {y.shape}"
+            )
+        ymeas = y[self._meas]
         if not self._started:
             # First sample: states from the measurements (least squares), d from the
             # steady-state torque balance at the measured state.
@@ -321,42 +359,44 @@ class MPCController:
             self._z = np.concatenate([zc, [0.0]])
             self._started = True
             return
-        zp = self._Az @ self._z + self._Bz * self._u
-        self._z = zp + self._Lk @ (ymeas - self._Cz @ zp)
+        # x̂⁻ = Az x̂ + Bz u;  x̂ = x̂⁻ + Lk (y − Cz x̂⁻), in preallocated arrays
+        zp, innov = self._zp, self._innov
+        np.matmul(self._Az, self._z, out=zp)
+        np.multiply(self._Bz, self._u, out=self._zu)
+        zp += self._zu
+        np.matmul(self._Cz, zp, out=innov)
+        np.subtract(ymeas, innov, out=innov)
+        np.matmul(self._Lk, innov, out=self._corr)
+        np.add(zp, self._corr, out=self._z)
 
     def step(self, t: float, y: np.ndarray, r: float) -> float:
         """One sample: update the estimate with y, solve the QP, return the motor torque (N·m)."""
-
         self._update_estimate(np.asarray(y, dtype=float))
-        x, d = self._z[:3], float(self._z[3])
-        xs, us = self.targets(float(r), d)
-        dx0 = x - xs
-        g = self._F @ dx0
-        N = self.options.horizon
-        lbx = np.full(N, -self.u_max - us)
-        ubx = np.full(N, self.u_max - us)
-        lba = np.full(N, -self.du_max)
-        uba = np.full(N, self.du_max)
+        z, s, dx0, q = self._z, self._s, self._dx0, self._qp_in
+        # targets (x_s, u_s) = s[:3], s[3] at (r, d̂), as in :meth:`targets`
+        np.multiply(self._target_r, float(r), out=s)
+        np.multiply(self._target_d, float(z[3]), out=self._s_d)
+        s += self._s_d
+        us = float(s[3])
+        np.subtract(z[:3], s[:3], out=dx0)
+        np.matmul(self._F, dx0, out=q["g"])
+        lbx, ubx, x0 = q["lbx"], q["ubx"], q["x0"]
+        lbx.fill(-self.u_max - us)
+        ubx.fill(self.u_max - us)
         du_prev = self._u - us
-        lba[0] = du_prev - self.du_max
-        uba[0] = du_prev + self.du_max
+        q["lba"][0] = du_prev - self.du_max
+        q["uba"][0] = du_prev + self.du_max
         # shifted previous solution (in deviations at the current target) as warm start
-        x0 = np.clip(np.concatenate([self._U[1:], self._U[-1:]]) - us, lbx, ubx)
+        x0[:-1] = self._U[1:]
+        x0[-1] = self._U[-1]
+        x0 -= us
+        np.clip(x0, lbx, ubx, out=x0)
+        q["lam_x0"][:-1] = self._lam_x[1:]
+        q["lam_a0"][:-1] = self._lam_a[1:]
         t0 = time.perf_counter()
-        sol = self._solver(
-            h=self._H_dm,
-            g=g,
-            a=self._A_dm,
-            lbx=lbx,
-            ubx=ubx,
-            lba=lba,
-            uba=uba,
-            x0=x0,
-            lam_x0=np.concatenate([self._lam_x[1:], [0.0]]),
-            lam_a0=np.concatenate([self._lam_a[1:], [0.0]]),
-        )
+        self._qp_eval()
         elapsed = time.perf_counter() - t0
-        st = self._solver.stats()
+        st = self._qp.stats()
         ok = bool(st.get("success", False))
         status = str(st.get("return_status", "unknown"))
         if status.lstrip("-").isdigit():  # daqp reports an exit code: add casadi's meaning
@@ -366,14 +406,14 @@ class MPCController:
         self.stats.success.append(ok)
         self.last_status = status
         if ok:
-            dU = np.asarray(sol["x"], dtype=float).ravel()
-            self._U = dU + us
-            self._lam_a = np.asarray(sol["lam_a"], dtype=float).ravel()
-            self._lam_x = np.asarray(sol["lam_x"], dtype=float).ravel()
+            sol = self._qp_out
+            np.add(sol["x"], us, out=self._U)
+            self._lam_a[:] = sol["lam_a"]
+            self._lam_x[:] = sol["lam_x"]
             u = float(self._U[0])
         else:
             u = us - float(self.K @ dx0)
-            self._U = np.full(N, u)
+            self._U.fill(u)
         # The QP enforces both limits; the clip only removes solver round-off.
         u = min(max(u, -self.u_max), self.u_max)
         u = min(max(u, self._u - self.du_max), self._u + self.du_max)
