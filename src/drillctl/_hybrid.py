@@ -488,55 +488,6 @@ def _f_call(t, y, p, u, mode, sigma, dy):  # pragma: no cover - compiled
         dy[i] = d[i]
 
 
-@njit(**_JIT)
-def _rk_step(t, y, f, h, p, u, mode, sigma, K, ytmp, y_new):  # pragma: no cover
-    """One DOP853 step: stages K[0..12] and the 8th-order solution ``y_new``.
-
-    The right-hand side is inlined here; this function and :func:`_dense_stages` are
-    the only places it is expanded.
-    """
-    for i in range(NX):
-        K[0, i] = f[i]
-    # Stage sums with the stage index outside and the state index inside: contiguous
-    # rows of K (vectorisable), zero coefficients skipped; per component the terms are
-    # added in the same order as the textbook loop, so the result is the same.
-    for s in range(1, N_STAGES + 1):
-        for i in range(NX):
-            ytmp[i] = 0.0
-        last = s if s < N_STAGES else N_STAGES
-        for j in range(last):
-            a = A[s, j] if s < N_STAGES else B[j]
-            if a != 0.0:
-                for i in range(NX):
-                    ytmp[i] += a * K[j, i]
-        for i in range(NX):
-            ytmp[i] = y[i] + h * ytmp[i]
-        tc = t + h if s == N_STAGES else t + C[s] * h
-        d = _f(tc, state_tuple(ytmp), p, u, mode, sigma)
-        for i in range(NX):
-            K[s, i] = d[i]
-    for i in range(NX):
-        y_new[i] = ytmp[i]
-
-
-@njit(**_JIT)
-def _dense_stages(t, y, h, p, u, mode, sigma, K, ytmp):  # pragma: no cover
-    """The three extra stages K[13..15] of the DOP853 interpolant."""
-    for s in range(N_STAGES + 1, N_EXT):
-        for i in range(NX):
-            ytmp[i] = 0.0
-        for j in range(s):
-            a = A[s, j]
-            if a != 0.0:
-                for i in range(NX):
-                    ytmp[i] += a * K[j, i]
-        for i in range(NX):
-            ytmp[i] = y[i] + h * ytmp[i]
-        d = _f(t + C[s] * h, state_tuple(ytmp), p, u, mode, sigma)
-        for i in range(NX):
-            K[s, i] = d[i]
-
-
 # --------------------------------------------------------------------------- the stepper
 @njit(**_JIT)
 def _initial_step(t, y, f, p, u, mode, sigma, atol, rtolv, t_stop, ytmp, dy):  # pragma: no cover
@@ -628,7 +579,29 @@ def advance(
             wi[WI_STATUS] = ST_STEP_TOO_SMALL
             break
         # ---- one DOP853 step
-        _rk_step(t, y, f, h, p, u, mode, sigma, K, ytmp, y_new)
+        # Stage st: K[st] = f(t + C[st] h, y + h Σ_j A[st, j] K[j]); stage 12 (C = 1,
+        # A[12] = B) is the 8th-order solution.  Sums with the stage index outside and
+        # the state index inside (contiguous rows of K), zero coefficients skipped,
+        # terms in the textbook order.  Written out here and for the dense stages below
+        # rather than in a helper: a numba-inlined helper taking arrays adds reference-
+        # count pairs per call, an ordinary one per step, both dearer than a stage.
+        for i in range(NX):
+            K[0, i] = f[i]
+        for st in range(1, N_STAGES + 1):
+            for i in range(NX):
+                ytmp[i] = 0.0
+            for j in range(st):
+                a = A[st, j]
+                if a != 0.0:
+                    for i in range(NX):
+                        ytmp[i] += a * K[j, i]
+            for i in range(NX):
+                ytmp[i] = y[i] + h * ytmp[i]
+            d = _f(t + C[st] * h, state_tuple(ytmp), p, u, mode, sigma)
+            for i in range(NX):
+                K[st, i] = d[i]
+        for i in range(NX):
+            y_new[i] = ytmp[i]
         wi[WI_NFEV] += N_STAGES
         # ---- error norm (scipy's DOP853 estimate)
         e5 = 0.0
@@ -688,7 +661,19 @@ def advance(
                 quiet = wi[WI_NOUT] >= n_out or out_t[wi[WI_NOUT]] > t_hi
         if not quiet:
             # ---- dense output: three extra stages
-            _dense_stages(t, y, h, p, u, mode, sigma, K, ytmp)
+            for st in range(N_STAGES + 1, N_EXT):
+                for i in range(NX):
+                    ytmp[i] = 0.0
+                for j in range(st):
+                    a = A[st, j]
+                    if a != 0.0:
+                        for i in range(NX):
+                            ytmp[i] += a * K[j, i]
+                for i in range(NX):
+                    ytmp[i] = y[i] + h * ytmp[i]
+                d = _f(t + C[st] * h, state_tuple(ytmp), p, u, mode, sigma)
+                for i in range(NX):
+                    K[st, i] = d[i]
             wi[WI_NFEV] += N_EXT - N_STAGES - 1
             for i in range(NX):
                 dlt = y_new[i] - y[i]
