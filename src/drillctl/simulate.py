@@ -523,32 +523,42 @@ def _run_python_loop(
     meas_hist: np.ndarray,
     u_log: np.ndarray,
 ) -> SimulationResult:
+    # Per sample only what changes is computed: times, references and noise rows are
+    # Python lists made once (the same numbers as indexing the arrays), the plant state is
+    # read as Python floats, and the observer is only touched when there is one.
     p = sim.model
-    lp = p.lumped
+    k_T = p.lumped.k_T
     delay = measurement.delay_samples
-    est = np.full((n := t_samples.shape[0], 2), np.nan)
+    n = t_samples.shape[0]
+    est = np.full((n, 2), np.nan)
+    times = t_samples.tolist()
+    noise_rows = noise.tolist()
+    if p.speed_frequency:
+        w0, wa, wr = p.table_speed, p.speed_amplitude, p.speed_frequency
+        refs = [w0 + wa * math.sin(wr * tk) for tk in times]
+    else:
+        refs = [p.table_speed + 0.0] * n
+    from_observer = state_source == "observer"
+    step = controller.step
     u_prev = math.nan
     controller.reset()
     if observer is not None:
         observer.reset()
     y = np.empty(4)
     for k in range(n - 1):
-        tk = float(t_samples[k])
-        x = sim.y
-        meas_hist[k] = measurement.apply(np.array([lp.k_T * (x[6] - x[4]), x[7]]), noise[k])
-        m = meas_hist[max(k - delay, 0)]
+        tk = times[k]
+        _, _, _, _, phi, phi_dot, phi_d, omega_d = sim.y.tolist()
+        meas_hist[k] = measurement.apply((k_T * (phi_d - phi), omega_d), noise_rows[k])
+        m = meas_hist[k - delay if k >= delay else 0]
         y[0], y[1] = m[0], m[1]
         if observer is not None:
             observer.step(tk, m.copy(), u_prev)
             est[k] = (observer.bit_speed, observer.twist)
-        if state_source == "observer":
+        if from_observer:
             y[2], y[3] = est[k]
         else:
-            y[2], y[3] = x[5], x[6] - x[4]
-        r = p.table_speed + (
-            p.speed_amplitude * math.sin(p.speed_frequency * tk) if p.speed_frequency else 0.0
-        )
-        u = float(controller.step(tk, y.copy(), r))
+            y[2], y[3] = phi_dot, phi_d - phi
+        u = float(step(tk, y.copy(), refs[k]))
         if not math.isfinite(u):
             raise ConfigError(
                 f"controller {type(controller).__name__} returned u = {u!r} at t = {tk:g} s; "
@@ -556,7 +566,7 @@ def _run_python_loop(
             )
         u_log[k] = u
         u_prev = u
-        sim.advance(float(t_samples[k + 1]), torque=u)
+        sim.advance(times[k + 1], torque=u)
         if not sim.running:
             break
     log = {"time": t_samples, "motor_torque": u_log, "measured": meas_hist.T.copy()}
