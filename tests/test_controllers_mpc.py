@@ -14,8 +14,9 @@ from drillctl.controllers import (
     lqr_design,
     sampled_plant,
 )
-from drillctl.errors import ConfigError
+from drillctl.errors import ConfigError, DataError
 from drillctl.parameters import DrillstringParameters, DriveParameters
+from drillctl.simulate import Scenario, simulate
 
 PARAMS = DrillstringParameters()
 LUMPED = PARAMS.lumped()
@@ -116,3 +117,111 @@ def test_bad_options_are_config_errors() -> None:
         MPCOptions(estimator="magic")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="measurement_noise"):
         MPCOptions(measurement_noise=(1.0, 2.0))  # type: ignore[arg-type]
+
+
+class _Recorder:
+    """A controller that passes every sample to ``inner`` and records ``(y, r)``."""
+
+    def __init__(self, inner: MPCController) -> None:
+        self.inner, self.sample_time = inner, inner.sample_time
+        self.y: list[np.ndarray] = []
+        self.r: list[float] = []
+
+    def reset(self) -> None:
+        self.inner.reset()
+        self.y.clear()
+        self.r.clear()
+
+    def step(self, t: float, y: np.ndarray, r: float) -> float:
+        self.y.append(np.array(y))
+        self.r.append(r)
+        return self.inner.step(t, y, r)
+
+
+def _lqr_with_kalman_filter(
+    ys: np.ndarray, rs: np.ndarray, us: np.ndarray, drive: DriveParameters, opts: MPCOptions
+) -> np.ndarray:
+    """The unconstrained law written out from the MPC's specification, without the MPC:
+    a steady-state Kalman filter on [θ, ω_d, ω, d] (python-control's ZOH model and dlqe),
+    the steady state at (r, d̂) by a linear solve, and u = u_s − K (x̂ − x_s) with K from
+    :func:`lqr_design`.  Fed the measurements ``ys`` (n, 4) and references ``rs`` the loop
+    gave the MPC, and the commands ``us`` it applied (the filter's prediction input)."""
+    import control
+
+    T = 0.01
+    plant = sampled_plant(PARAMS, drive, T)
+    A, Bu, Bd = np.asarray(plant.A), np.asarray(plant.B)[:, 0], np.asarray(plant.B)[:, 1]
+    K = lqr_design(PARAMS, drive, opts.weights, integral=False).K.ravel()
+    Az = np.block([[A, Bd[:, None]], [np.zeros((1, 3)), np.ones((1, 1))]])
+    Bz = np.append(Bu, 0.0)
+    Cz = np.array([[0.0, 1, 0, 0], [0, 0, 1, 0], [1, 0, 0, 0]])  # ω_d, ω, θ = y[1:4]
+    noise = np.asarray(opts.measurement_noise)[[1, 2, 3]]
+    G = np.array([[0.0], [0], [0], [1]])
+    Lk = np.asarray(
+        control.dlqe(Az, G, Cz, np.array([[opts.process_noise_torque**2]]), np.diag(noise**2))[0]
+    )
+    M = np.zeros((4, 4))  # [A − I, B_u; e_ω_d'] [x_s; u_s] = [−B_d d; r]
+    M[:3, :3], M[:3, 3], M[3, 1] = A - np.eye(3), Bu, 1.0
+    u = np.empty(len(ys))
+    z = np.array([ys[0][3], ys[0][1], ys[0][2], 0.0])  # first sample: the measured state
+    for k, (y, r) in enumerate(zip(ys, rs, strict=True)):
+        if k:
+            zp = Az @ z + Bz * us[k - 1]
+            z = zp + Lk @ (y[1:4] - Cz @ zp)
+        s = np.linalg.solve(M, np.append(-Bd * z[3], r))
+        u[k] = s[3] - K @ (z[:3] - s[:3])
+    return u
+
+
+def test_closed_loop_unconstrained_mpc_is_the_lqr_law() -> None:
+    """In :func:`simulate` (hybrid plant, Python sample loop, from rest, speed program
+    with ωa = 1 rad/s), with limits far away and no move blocking, every command the
+    loop applied is the LQR law with a Kalman filter computed without the MPC from the
+    same measurements (the QP, the buffers and the loop's plumbing against a closed form)."""
+    weights = LQRWeights(bit_speed_scale=1.0)
+    opts = MPCOptions(horizon=8, move_block=1, weights=weights)
+    rec = _Recorder(MPCController(PARAMS, UNLIMITED, opts))
+    sc = Scenario(table_speed=9.0, speed_amplitude=1.0, speed_frequency=2.0, t_end=3.0)
+    res = simulate(PARAMS, sc, drive=UNLIMITED, controller=rec)
+    assert res.status.success
+    u = res.controller_log["motor_torque"][:-1]  # the last sample is t_end: no command
+    ys, rs = np.asarray(rec.y), np.asarray(rec.r)
+    assert len(ys) == len(u) == 300
+    # the loop gave the controller the plant's state at the sample times
+    t = res.controller_log["time"][:-1]
+    x = res.states[:, np.searchsorted(res.time, t)]
+    np.testing.assert_allclose(ys[:, 2], x[5], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(ys[:, 3], x[6] - x[4], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(rs, 9.0 + np.sin(2.0 * t), rtol=1e-15)
+    expected = _lqr_with_kalman_filter(ys, rs, u, UNLIMITED, opts)
+    # the default drive's limits would have been active
+    assert np.max(np.abs(u)) > DRIVE.max_torque
+    assert np.max(np.abs(np.diff(u, prepend=0.0))) > 5 * DRIVE.max_torque_rate * 0.01
+    np.testing.assert_allclose(u, expected, rtol=0, atol=1e-9 * np.max(np.abs(u)))
+    assert rec.inner.stats.n_failures == 0
+
+
+def test_closed_loop_commands_respect_both_limits() -> None:
+    """The same loop with tight limits (8 kN·m, 50 kN·m/s, from rest): every applied
+    command inside both limits (the first step counted from the initial command 0),
+    both limits active, every QP solved."""
+    drive = dataclasses.replace(DRIVE, max_torque=8e3, max_torque_rate=50e3)
+    mpc = MPCController(PARAMS, drive)
+    res = simulate(PARAMS, Scenario(table_speed=9.0, t_end=5.0), drive=drive, controller=mpc)
+    assert res.status.success
+    u = res.controller_log["motor_torque"][:-1]
+    du = np.diff(np.concatenate([[0.0], u]))
+    tol = 1e-9 * drive.max_torque
+    assert np.max(np.abs(u)) <= drive.max_torque + tol
+    assert np.max(np.abs(du)) <= drive.max_torque_rate * mpc.sample_time + tol
+    assert np.sum(np.abs(u) >= drive.max_torque - 1.0) > 10
+    assert np.sum(np.abs(du) >= drive.max_torque_rate * mpc.sample_time - 1.0) > 10
+    assert res.controller_stats["n_solves"] == len(u) and res.controller_stats["n_failures"] == 0
+    # the motor torque of the output samples is the held command
+    np.testing.assert_array_equal(res.motor_torque[1:-1], u[:-1])
+
+
+def test_measurement_vector_of_the_wrong_length_is_a_data_error() -> None:
+    mpc = MPCController(PARAMS, DRIVE)
+    with pytest.raises(DataError, match="measurements"):
+        mpc.step(0.0, np.array([1.0, 9.0, 9.0]), 9.0)
