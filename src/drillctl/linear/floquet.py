@@ -43,6 +43,7 @@ from ..errors import ConfigError, SolverError, bad_value
 __all__ = [
     "FloquetResult",
     "HillFloquet",
+    "classify_monodromy",
     "floquet",
     "hill_floquet",
     "hill_matrix",
@@ -296,8 +297,19 @@ def hill_floquet(
     for ns in np.unique(steps):
         sel = steps == ns
         tr_n[sel], log_scale[sel] = _magnus_half_trace(q0[sel], p1a[sel], wa[sel], int(ns))
-    with np.errstate(divide="ignore", over="ignore"):
+    with np.errstate(divide="ignore"):
         log_abs_tr = np.log(np.abs(tr_n)) + log_scale
+    return _classify(np.sign(tr_n), log_abs_tr, 0.5 * ca * T, T, shape)
+
+
+def _classify(
+    sign_tr: np.ndarray, log_abs_tr: np.ndarray, decay: np.ndarray, T: np.ndarray, shape
+) -> HillFloquet:
+    """Classify 2×2 monodromies Φ = e^{−decay} Φ_y, det Φ_y = 1, from tr Φ_y in log form.
+
+    ``sign_tr``, ``log_abs_tr``: sign and ln|tr Φ_y|; ``decay`` = c T / 2 (1).
+    """
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         abs_mu = np.exp(np.minimum(log_abs_tr, 700.0)) / 2.0
         # F(μ): arccosh above 1 (ln(2|μ|) once |μ| is large), −arccos below
         big = log_abs_tr > 40.0
@@ -306,13 +318,44 @@ def hill_floquet(
             np.where(big, log_abs_tr, np.arccosh(np.maximum(abs_mu, 1.0))),
             -np.arccos(np.minimum(abs_mu, 1.0)),
         )
-        half_trace = np.sign(tr_n) * np.where(log_abs_tr > 700.0, np.inf, abs_mu)
-    decay = 0.5 * ca * T
+        F = np.where(np.isnan(log_abs_tr), np.nan, F)
+        half_trace = sign_tr * np.where(log_abs_tr > 700.0, np.inf, abs_mu)
     index = F - decay
     log_max = np.maximum(F, 0.0) - decay
     return HillFloquet(
         half_trace=half_trace.reshape(shape),
         log_max_multiplier=log_max.reshape(shape),
         index=index.reshape(shape),
-        period=T.reshape(shape),
+        period=np.broadcast_to(T, np.shape(F)).reshape(shape),
     )
+
+
+def classify_monodromy(trace: np.ndarray, damping: np.ndarray, period: np.ndarray) -> HillFloquet:
+    """Floquet classification of 2×2 monodromies with det Φ = e^{−c T} (Liouville).
+
+    For any second-order equation ẍ + c ẋ + p(t) x = 0 with T-periodic p (the Hill
+    equation, or the variational equation along a periodic orbit) the monodromy has
+    det Φ = e^{−cT}, so its trace alone gives the multipliers:
+    λ = e^{−cT/2} (μ ± sqrt(μ² − 1)), μ = tr Φ e^{cT/2} / 2.  Using the exact
+    determinant rather than the numerical one keeps a fixed-step integration from
+    blurring the stable/unstable classification.
+
+    Parameters
+    ----------
+    trace : array_like
+        tr Φ(T) (1); NaN propagates (a point with no result).
+    damping : array_like
+        c (1/s) ≥ 0.
+    period : array_like
+        T (s) > 0.
+
+    Returns
+    -------
+    HillFloquet
+        With the broadcast shape of the inputs.
+    """
+    tr, c, T = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (trace, damping, period)))
+    decay = 0.5 * c * T
+    with np.errstate(divide="ignore"):
+        log_abs_tr = np.log(np.abs(tr)) + decay
+    return _classify(np.sign(tr), log_abs_tr, decay, T, tr.shape)

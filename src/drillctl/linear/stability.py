@@ -35,8 +35,8 @@ import numpy as np
 from ..errors import DataError, bad_value
 from ..parameters import DrillstringParameters, LumpedParameters
 from .bending import BendingDamping, bending_hill_coefficients
-from .floquet import STABILITY_TOL, hill_floquet
-from .torsional import _check_lumped, torsional_hill_coefficients
+from .floquet import STABILITY_TOL, HillFloquet, hill_floquet
+from .torsional import OrbitFloquet, _check_lumped, torsional_hill_coefficients
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray as xr
@@ -51,10 +51,12 @@ __all__ = [
     "plot_stability_chart",
     "speed_chart",
     "tongues",
+    "torsional_orbit_chart",
     "write_chart",
 ]
 
 Mode = Literal["bending", "torsional"]
+TorsionLinearization = Literal["orbit", "uniform"]
 Progress = Callable[[int, int], None]
 
 MAX_CHART_POINTS = 5_000_000
@@ -271,16 +273,26 @@ def critical_speeds(
 
 
 # ----------------------------------------------------------------------------- charts
-def _provenance(lp: LumpedParameters, damping: BendingDamping, kind: str) -> dict[str, str]:
+def _provenance(
+    lp: LumpedParameters, damping: BendingDamping, kind: str, *, torsion: str = "uniform"
+) -> dict[str, str]:
     from .. import __version__
 
+    torsional = "dphi'' + c_v/J dphi' + (k_T/J)(1 + n Tf/k_T cos(n w0 t)) dphi = 0"
+    if torsion == "orbit":
+        torsional = (
+            "J dphi'' + c_v dphi' + (k_T + n Tf cos(n (w0 t + psi(t)))) dphi = 0 along the "
+            "periodic orbit phi = w0 t + psi(t) (Newton shooting, RK4); where "
+            "torsional_linearization = 1 no orbit was found and psi = 0: " + torsional
+        )
     return {
         "title": f"drillctl linear stability chart ({kind})",
         "source": f"drillctl {__version__}, drillctl.linear.stability",
         "method": "Floquet multipliers of the damped Hill equations, "
         "4th-order Magnus (drillctl.linear.floquet)",
         "bending_equation": "x'' + c/M x' + (k0/M)(1 - eps sin(n w0 t)) x = 0",
-        "torsional_equation": "dphi'' + c_v/J dphi' + (k_T/J)(1 + n Tf/k_T cos(n w0 t)) dphi = 0",
+        "torsional_equation": torsional,
+        "torsion_linearization": torsion,
         "lumped_parameters": json.dumps(lp.to_dict()),
         "bending_damping": json.dumps(asdict(damping)),
         "stability_tolerance": str(STABILITY_TOL),
@@ -331,8 +343,6 @@ def _chunked(
 
 
 def _concat(parts: list, axis: int = 0):
-    from .floquet import HillFloquet
-
     return HillFloquet(
         *(np.concatenate([getattr(p, f) for p in parts], axis=axis) for f in HillFloquet.__slots__)
     )
@@ -340,6 +350,124 @@ def _concat(parts: list, axis: int = 0):
 
 def _coord(name: str, values, units: str, long_name: str) -> tuple:
     return (name, np.asarray(values, dtype=float), {"units": units, "long_name": long_name})
+
+
+def torsional_orbit_chart(
+    lumped: LumpedParameters | DrillstringParameters,
+    w0: np.ndarray,
+    tob_amplitude: np.ndarray,
+    *,
+    progress: Progress | None = None,
+) -> OrbitFloquet:
+    """Torsional Floquet analysis about the periodic orbit over the grid (ω0, T_f).
+
+    Vectorised Newton shooting (:func:`~.torsional.torsional_orbit_floquet`) in two
+    stages:
+
+    1. every cell from the first-harmonic start, ω0 in about 20 slices (``progress``
+       follows these);
+    2. continuation: each cell still without an orbit restarts from the orbits of its
+       converged neighbours along both axes (all such cells at once), repeated while
+       new cells converge.  This reaches the large-ripple cells below the first
+       torsional tongue's upper edge that Newton does not reach from the first harmonic
+       (for Table 1, ω0 < 2.1 rad/s at T_f = 4 kN·m).
+
+    Returns an :class:`~.torsional.OrbitFloquet` of shape (len(w0), len(tob_amplitude)),
+    NaN where no orbit was found (deep in the stick–slip range).  Where several periodic
+    orbits coexist, the one found first is kept: the one Newton reaches from the first
+    harmonic, else the one continued from a neighbour.
+    """
+    from .torsional import torsional_orbit_floquet
+
+    lp = _check_lumped(lumped)
+    w = np.asarray(w0, dtype=float).ravel()
+    tf = np.asarray(tob_amplitude, dtype=float).ravel()
+    _amplitudes("tob_amplitude", tf, "finite amplitudes >= 0")
+    shape = (w.size, tf.size)
+    W, TF = np.meshgrid(w, tf, indexing="ij")
+    fields = ("half_trace", "log_max_multiplier", "index", "period")
+    out = {f: np.full(shape, np.nan) for f in (*fields, "psi0", "psidot0", "ripple")}
+    conv = np.zeros(shape, bool)
+    iters = np.zeros(shape, np.int64)
+
+    def store(rows: np.ndarray, cols: np.ndarray, r) -> np.ndarray:
+        ok = r.converged
+        for f in fields:
+            out[f][rows[ok], cols[ok]] = getattr(r.floquet, f)[ok]
+        for f in ("psi0", "psidot0", "ripple"):
+            out[f][rows[ok], cols[ok]] = getattr(r, f)[ok]
+        conv[rows[ok], cols[ok]] = True
+        iters[rows, cols] += r.iterations
+        return ok
+
+    # 1. from the first harmonic, slices of the speed axis
+    order = np.argsort(-w, kind="stable")
+    chunk = max(1, w.size // 20)
+    for start in range(0, w.size, chunk):
+        rows = np.repeat(order[start : start + chunk], tf.size)
+        cols = np.tile(np.arange(tf.size), rows.size // tf.size)
+        store(rows, cols, torsional_orbit_floquet(lp, W[rows, cols], TF[rows, cols], max_iter=40))
+        if progress is not None:
+            progress(min(start + chunk, w.size), w.size)
+    # 2. continuation from converged neighbours (neighbours in grid order of each axis)
+    wi = np.argsort(w, kind="stable")
+    ti = np.argsort(tf, kind="stable")
+    rank_w = np.empty_like(wi)
+    rank_w[wi] = np.arange(w.size)
+    rank_t = np.empty_like(ti)
+    rank_t[ti] = np.arange(tf.size)
+    tried = np.zeros((*shape, 4), bool)  # (cell, neighbour direction) already used
+    while True:
+        rows_l, cols_l, src_r, src_c, dirs = [], [], [], [], []
+        fail_r, fail_c = np.nonzero(~conv)
+        for k, (dr, dc) in enumerate(((0, -1), (1, 0), (0, 1), (-1, 0))):
+            # neighbour one grid step along T_f (dc) or ω0 (dr), in sorted order
+            nr_rank, nc_rank = rank_w[fail_r] + dr, rank_t[fail_c] + dc
+            inside = (nr_rank >= 0) & (nr_rank < w.size) & (nc_rank >= 0) & (nc_rank < tf.size)
+            fr, fc = fail_r[inside], fail_c[inside]
+            nr, nc = wi[nr_rank[inside]], ti[nc_rank[inside]]
+            use = conv[nr, nc] & ~tried[fr, fc, k]
+            rows_l.append(fr[use])
+            cols_l.append(fc[use])
+            src_r.append(nr[use])
+            src_c.append(nc[use])
+            dirs.append(np.full(int(use.sum()), k))
+        rows, cols = np.concatenate(rows_l), np.concatenate(cols_l)
+        if rows.size == 0:
+            break
+        sr, sc, kk = np.concatenate(src_r), np.concatenate(src_c), np.concatenate(dirs)
+        tried[rows, cols, kk] = True
+        r = torsional_orbit_floquet(
+            lp,
+            W[rows, cols],
+            TF[rows, cols],
+            guess=(out["psi0"][sr, sc], out["psidot0"][sr, sc]),
+            max_iter=30,
+        )
+        # a cell reached from several neighbours keeps the first (T_f below, then ω0 above)
+        ok = np.flatnonzero(r.converged)
+        _, first = np.unique(rows[ok] * tf.size + cols[ok], return_index=True)
+        sel = ok[first]
+        store(rows[sel], cols[sel], _subset(r, sel))
+    return OrbitFloquet(
+        floquet=HillFloquet(*(out[f] for f in fields)),
+        psi0=out["psi0"],
+        psidot0=out["psidot0"],
+        ripple=out["ripple"],
+        converged=conv,
+        iterations=iters,
+    )
+
+
+def _subset(r: OrbitFloquet, sel: np.ndarray) -> OrbitFloquet:
+    return OrbitFloquet(
+        floquet=HillFloquet(*(getattr(r.floquet, f)[sel] for f in HillFloquet.__slots__)),
+        psi0=r.psi0[sel],
+        psidot0=r.psidot0[sel],
+        ripple=r.ripple[sel],
+        converged=r.converged[sel],
+        iterations=r.iterations[sel],
+    )
 
 
 def orbit_growth_rates(
@@ -458,6 +586,12 @@ def eps_chart(
     )
 
 
+def _check_linearization(value: object) -> TorsionLinearization:
+    if value not in ("orbit", "uniform"):
+        raise bad_value("torsion_linearization", value, "'orbit' or 'uniform'")
+    return value  # type: ignore[return-value]
+
+
 def bit_excitation_chart(
     lumped: LumpedParameters | DrillstringParameters,
     w0: np.ndarray,
@@ -465,36 +599,96 @@ def bit_excitation_chart(
     wob_amplitude: np.ndarray,
     *,
     damping: BendingDamping | None = None,
+    torsion_linearization: TorsionLinearization = "orbit",
     progress: Progress | None = None,
 ) -> xr.Dataset:
     """Both modes over (ω0 (rad/s), T_f (N·m), F_f (N)), the bit-excitation amplitudes.
 
     ε = (π³/(2 l1²) T_f + π²/(2 l1) F_f) / k0 sets the lateral depth (T0, F0 fixed in
-    k0), n T_f / k_T the torsional one.  ``bending_*`` on ``(w0, Tf, Ff)``,
-    ``torsional_*`` on ``(w0, Tf)``, ``stable`` on ``(w0, Tf, Ff)``.
+    k0).  Torsion (which depends on ω0 and T_f only):
+
+    * ``torsion_linearization="orbit"`` (default): Floquet multipliers of the
+      variational equation along the true periodic rotation φ = ω0 t + ψ(t)
+      (:func:`torsional_orbit_chart`, Newton shooting with continuation over the grid),
+      the stability the simulator follows; where no orbit is found, the
+      uniform-rotation value.  ``torsional_linearization`` records per cell which one
+      was used (0: periodic orbit, 1: uniform rotation); ``torsional_ripple`` is the
+      orbit's max |ψ| (rad, NaN without an orbit); ``torsional_uniform_stability_index``
+      keeps the uniform-rotation index for comparison.
+    * ``"uniform"``: the Hill equation about uniform rotation φ = ω0 t,
+      nT_f/k_T deep, everywhere (the charts before; it over-predicts the torsional
+      tongues, ``docs/linear.md`` §3).
+
+    ``bending_*`` on ``(w0, Tf, Ff)``, ``torsional_*`` on ``(w0, Tf)``, ``stable`` on
+    ``(w0, Tf, Ff)``.  ``progress(done, total)`` follows the lateral pass and then the
+    orbit pass (slices of the speed axis), monotone over both.
     """
     import xarray as xr
 
     lp = _check_lumped(lumped)
     damping = BendingDamping() if damping is None else damping
+    method = _check_linearization(torsion_linearization)
     w0 = np.asarray(w0, dtype=float)
     tf = np.asarray(tob_amplitude, dtype=float)
     ff = np.asarray(wob_amplitude, dtype=float)
     for name, v in (("tob_amplitude", tf), ("wob_amplitude", ff)):
         _amplitudes(name, v, "finite amplitudes >= 0")
+    passes = 2 if method == "orbit" else 1
+
+    def report(offset: int) -> Progress | None:
+        if progress is None:
+            return None
+        return lambda done, total: progress(offset * total + done, passes * total)
+
     eps = (lp.k_torque * tf[:, None] + lp.k_force * ff[None, :]) / lp.k0
     b = _concat(
         _chunked(
             lambda w: _hill(lp, "bending", w[:, None, None], damping, depth=eps[None]),
             w0,
-            progress,
+            report(0),
         )
     )
-    t = _hill(lp, "torsional", w0[:, None], damping, depth=tf[None, :])
+    uniform = _hill(lp, "torsional", w0[:, None], damping, depth=tf[None, :])
+    dims_t = ("w0", "Tf")
+    extra: dict[str, tuple] = {}
+    if method == "orbit":
+        orb = torsional_orbit_chart(lp, w0, tf, progress=report(1))
+        found = orb.converged
+        t = HillFloquet(
+            *(
+                np.where(found, getattr(orb.floquet, f), getattr(uniform, f))
+                for f in HillFloquet.__slots__
+            )
+        )
+        ripple = orb.ripple
+        extra["torsional_uniform_stability_index"] = (
+            dims_t,
+            uniform.index,
+            {"units": "1", "long_name": "torsional stability index about uniform rotation"},
+        )
+    else:
+        found = np.zeros(uniform.index.shape, bool)
+        t = uniform
+        ripple = np.full(found.shape, np.nan)
+    extra["torsional_linearization"] = (
+        dims_t,
+        np.where(found, 0, 1).astype(np.int8),
+        {
+            "long_name": "torsional linearization used",
+            "flag_values": np.array([0, 1], dtype=np.int8),
+            "flag_meanings": "periodic_orbit uniform_rotation",
+        },
+    )
+    extra["torsional_ripple"] = (
+        dims_t,
+        ripple,
+        {"units": "rad", "long_name": "max |psi| of the periodic orbit (NaN: none found)"},
+    )
     ds = xr.Dataset(
         {
             **_mode_vars("bending", b, ("w0", "Tf", "Ff")),
-            **_mode_vars("torsional", t, ("w0", "Tf")),
+            **_mode_vars("torsional", t, dims_t),
+            **extra,
             "eps": (("Tf", "Ff"), eps, {"units": "1", "long_name": "lateral parametric depth ε"}),
         },
         coords={
@@ -502,7 +696,7 @@ def bit_excitation_chart(
             "Tf": _coord("Tf", tf, "N m", "torque-on-bit amplitude T_f"),
             "Ff": _coord("Ff", ff, "N", "weight-on-bit amplitude F_f"),
         },
-        attrs=_provenance(lp, damping, "w0-Tf-Ff"),
+        attrs=_provenance(lp, damping, "w0-Tf-Ff", torsion=method),
     )
     ds["stable"] = ds.bending_stable & ds.torsional_stable
     ds["stable"].attrs["long_name"] = "both modes bounded"

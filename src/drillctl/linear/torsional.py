@@ -35,6 +35,7 @@ Outputs follow :data:`drillctl.controllers.base.MEASUREMENT_LABELS`:
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -45,21 +46,25 @@ import numpy as np
 from ..controllers.base import MEASUREMENT_LABELS
 from ..errors import ConfigError, bad_value
 from ..parameters import DrillstringParameters, DriveParameters, LumpedParameters
+from .floquet import HillFloquet
 
 if TYPE_CHECKING:  # pragma: no cover
     import control
 
 __all__ = [
     "TORSIONAL_OUTPUTS",
+    "OrbitFloquet",
     "TorsionalModes",
     "TorsionalOperatingPoint",
     "TorsionalOrbit",
     "lumped_impedance",
+    "orbit_steps",
     "pipe_impedance",
     "torsional_hill_coefficients",
     "torsional_model",
     "torsional_modes",
     "torsional_operating_point",
+    "torsional_orbit_floquet",
     "torsional_periodic_orbit",
     "torsional_periodic_system",
     "torsional_transfer_function",
@@ -517,6 +522,259 @@ def torsional_periodic_orbit(
         psidot0=float(z0[1]),
         ripple=ripple,
         multipliers=np.linalg.eigvals(mono),
+    )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class OrbitFloquet:
+    """Periodic orbits and their Floquet classification over a grid of (ω0, T_f).
+
+    Every array has the broadcast grid shape; where no orbit was found (``converged``
+    False) the orbit and Floquet arrays are NaN.
+
+    Attributes
+    ----------
+    floquet : HillFloquet
+        Half-trace, ln max|λ|, stability index and period T = 2π/(nω0) (s) of the
+        variational equation along the orbit.
+    psi0, psidot0 : ndarray
+        ψ(0) (rad), ψ̇(0) (rad/s) of the orbit φ = ω0 t + ψ(t) (:class:`TorsionalOrbit`).
+    ripple : ndarray
+        max |ψ| over a period at the integration nodes (rad).
+    converged : ndarray of bool
+        Newton shooting converged.
+    iterations : ndarray of int
+        Newton iterations used (the last one only confirms the residual).
+    """
+
+    floquet: HillFloquet
+    psi0: np.ndarray
+    psidot0: np.ndarray
+    ripple: np.ndarray
+    converged: np.ndarray
+    iterations: np.ndarray
+
+    @property
+    def growth_rate(self) -> np.ndarray:
+        """ln max|λ| / T (1/s), NaN where no orbit was found."""
+        return self.floquet.growth_rate
+
+
+def _orbit_flow_points(w0, tf, z0, steps, J, k, cv, n):  # pragma: no cover (compiled)
+    """RK4 over one period per point; (7, m): ψ(T), ψ̇(T), Φ(T) row-major, max |ψ|.
+
+    State (ψ, ψ̇, Φ00, Φ01, Φ10, Φ11) in scalars (no arrays inside the step loop).
+    """
+    m = w0.size
+    out = np.empty((7, m))
+    g = cv / J
+    for i in range(m):
+        w, T_f = w0[i], tf[i]
+        h = 2.0 * math.pi / (n * w) / steps
+        y0, y1, y2, y3, y4, y5 = z0[0, i], z0[1, i], 1.0, 0.0, 0.0, 1.0
+        rip = abs(y0)
+        for j in range(steps):
+            t = j * h
+            k0 = k1 = k2 = k3 = k4 = k5 = 0.0
+            s0 = s1 = s2 = s3 = s4 = s5 = 0.0
+            for stage in range(4):
+                # classical RK4: nodes 0, 1/2, 1/2, 1; weights 1, 2, 2, 1 (/6)
+                c = 0.0 if stage == 0 else (1.0 if stage == 3 else 0.5)
+                b = 1.0 if stage == 0 or stage == 3 else 2.0
+                ch = c * h
+                u0, u1, u2 = y0 + ch * k0, y1 + ch * k1, y2 + ch * k2
+                u3, u4, u5 = y3 + ch * k3, y4 + ch * k4, y5 + ch * k5
+                phase = n * (w * (t + ch) + u0)
+                q = (k + n * T_f * math.cos(phase)) / J
+                k0, k1 = u1, -g * u1 - (k * u0 + T_f * math.sin(phase)) / J
+                k2, k3, k4, k5 = u4, u5, -q * u2 - g * u4, -q * u3 - g * u5
+                s0, s1, s2 = s0 + b * k0, s1 + b * k1, s2 + b * k2
+                s3, s4, s5 = s3 + b * k3, s4 + b * k4, s5 + b * k5
+            e = h / 6.0
+            y0, y1, y2 = y0 + e * s0, y1 + e * s1, y2 + e * s2
+            y3, y4, y5 = y3 + e * s3, y4 + e * s4, y5 + e * s5
+            rip = max(rip, abs(y0))
+        out[0, i], out[1, i], out[2, i], out[3, i] = y0, y1, y2, y3
+        out[4, i], out[5, i], out[6, i] = y4, y5, rip
+    return out
+
+
+@functools.cache
+def _compiled_flow():
+    # numba on first use: importing drillctl.linear stays light
+    from numba import njit
+
+    return njit(cache=True, error_model="numpy")(_orbit_flow_points)
+
+
+def _orbit_flow(lp: LumpedParameters, w0, tf, z0, steps: int):
+    """Fixed-step RK4 over one period of the orbit equation and its variational equation.
+
+    All arrays (m,), ``z0`` (2, m); returns (ψ(T), ψ̇(T), Φ(T) as (a, b, c, d), max |ψ|
+    at the nodes).  Compiled (numba): one call covers every point.
+    """
+    out = _compiled_flow()(
+        np.ascontiguousarray(w0, dtype=float),
+        np.ascontiguousarray(tf, dtype=float),
+        np.ascontiguousarray(z0, dtype=float),
+        int(steps),
+        float(lp.J),
+        float(lp.k_T),
+        float(lp.c_v),
+        float(lp.n),
+    )
+    return out[0], out[1], tuple(out[2:6]), out[6]
+
+
+def orbit_steps(lp: LumpedParameters, w0, tf, phase_per_step: float = 0.05, min_steps: int = 64):
+    """RK4 steps per period for :func:`torsional_orbit_floquet`, a power of two per point.
+
+    h·max(sqrt((k_T + n T_f)/J), n ω0) ≤ ``phase_per_step`` (rad), at least ``min_steps``.
+    """
+    w0, tf = np.broadcast_arrays(np.asarray(w0, dtype=float), np.asarray(tf, dtype=float))
+    T = 2.0 * np.pi / (lp.n * w0)
+    rate = np.maximum(np.sqrt((lp.k_T + lp.n * tf) / lp.J), lp.n * w0)
+    need = np.maximum(T * rate / phase_per_step, 1.0)
+    return np.maximum(min_steps, 2 ** np.ceil(np.log2(need))).astype(np.int64)
+
+
+def torsional_orbit_floquet(
+    lumped: LumpedParameters | DrillstringParameters,
+    operating_speed: np.ndarray | float,
+    tob_amplitude: np.ndarray | float | None = None,
+    *,
+    guess: tuple[np.ndarray, np.ndarray] | None = None,
+    phase_per_step: float = 0.05,
+    min_steps: int = 64,
+    max_iter: int = 25,
+    tol: float = 1e-10,
+) -> OrbitFloquet:
+    """Periodic orbits by Newton shooting, vectorised over a grid, and their multipliers.
+
+    The grid counterpart of :func:`torsional_periodic_orbit`: for every (ω0, T_f) it
+    solves J ψ̈ + c_v ψ̇ + k_T ψ = −T_f sin n(ω0 t + ψ) (the static twist removed) for a
+    T-periodic ψ, T = 2π/(nω0).  One fixed-step RK4 pass integrates the orbit and the
+    variational equation J δ̈ + c_v δ̇ + (k_T + n T_f cos n(ω0 t + ψ)) δ = 0 for all
+    unconverged points at once; its monodromy Φ is both the Floquet matrix and the
+    Jacobian of the shooting map (Newton step (Φ − I)⁻¹ (z − z(T)), capped at 0.5 rad
+    in ψ and ψ̇/(nω0)).  Multipliers come from tr Φ with the exact det Φ = e^{−c_v T/J}
+    (:func:`~.floquet.classify_monodromy`).
+
+    Parameters
+    ----------
+    lumped : LumpedParameters or DrillstringParameters
+        J, k_T, c_v, n.
+    operating_speed : array_like
+        ω0 (rad/s) > 0.
+    tob_amplitude : array_like, optional
+        T_f (N·m) ≥ 0, broadcast against ω0; default that of ``lumped``.
+    guess : (psi0, psidot0), optional
+        Newton starts (rad, rad/s), broadcast to the grid; NaN entries, and the default,
+        use the first-harmonic solution.
+    phase_per_step, min_steps : float, int
+        Step control of :func:`orbit_steps`; the RK4 error in ln|λ| is O(phase_per_step⁴)
+        (≈ 1e-7 at the default).
+    max_iter : int
+        Newton iterations before a point counts as not converged.
+    tol : float
+        Convergence: |ψ(T) − ψ(0)| and |ψ̇(T) − ψ̇(0)|/(nω0) below ``tol`` rad.
+
+    Returns
+    -------
+    OrbitFloquet
+    """
+    from .floquet import classify_monodromy
+
+    lp = _check_lumped(lumped)
+    tf_in = lp.Tf if tob_amplitude is None else tob_amplitude
+    w0, tf = np.broadcast_arrays(np.asarray(operating_speed, dtype=float),
+                                 np.asarray(tf_in, dtype=float))  # fmt: skip
+    if np.any(~np.isfinite(w0)) or np.any(w0 <= 0):
+        raise bad_value("operating_speed", operating_speed, "finite speeds > 0 rad/s")
+    if np.any(~np.isfinite(tf)) or np.any(tf < 0):
+        raise bad_value("tob_amplitude", tob_amplitude, "finite amplitudes >= 0 N·m")
+    shape = w0.shape
+    w0, tf = w0.ravel(), tf.ravel()
+    J, k, cv, n = lp.J, lp.k_T, lp.c_v, lp.n
+    W = n * w0
+    # first harmonic: ψ = Re[a e^{iWt}], forced by −T_f sin Wt
+    amp = 1j * tf / (k - J * W**2 + 1j * cv * W)
+    z = np.stack([2 * amp.real, -2 * W * amp.imag])
+    if guess is not None:
+        g = np.stack([np.broadcast_to(np.asarray(v, dtype=float), shape).ravel() for v in guess])
+        z = np.where(np.isfinite(g), g, z)
+    m = w0.size
+    trace = np.full(m, np.nan)
+    ripple = np.full(m, np.nan)
+    converged = np.zeros(m, bool)
+    iterations = np.zeros(m, np.int64)
+    steps = orbit_steps(lp, w0, tf, phase_per_step, min_steps)
+    # Levenberg–Marquardt in the scaled variables (ψ, ψ̇/(nω0)): a full Newton step
+    # (μ → 0) near the orbit; far from it the shooting map is strongly nonlinear
+    # (the orbit is unstable, |λ| up to ~5) and a plain Newton step overshoots.
+    mu = np.full(m, 1e-3)
+    best = np.full(m, np.inf)  # ‖r‖² at the accepted point
+    z_acc = z.copy()
+    jac = np.zeros((4, m))  # scaled J = D (Φ − I) D⁻¹ at the accepted point
+    r_acc = np.zeros((2, m))
+    for ns in np.unique(steps):
+        active = np.flatnonzero(steps == ns)
+        for it in range(1, max_iter + 1):
+            if active.size == 0:
+                break
+            wa, za = w0[active], z[:, active]
+            psi, v, (a, b, c, d), rip = _orbit_flow(lp, wa, tf[active], za, int(ns))
+            iterations[active] = it
+            sc = W[active]
+            r0, r1 = psi - za[0], (v - za[1]) / sc
+            res = np.maximum(np.abs(r0), np.abs(r1))
+            ok = np.isfinite(res) & np.isfinite(a + b + c + d)
+            done = ok & (res < tol)
+            idx = active[done]
+            converged[idx] = True
+            trace[idx] = (a + d)[done]
+            ripple[idx] = rip[done]
+            f = np.where(ok, r0 * r0 + r1 * r1, np.inf)
+            better = ~done & (f < best[active])
+            # accept: store the point, its residual and Jacobian, relax μ
+            acc = active[better]
+            best[acc] = f[better]
+            z_acc[:, acc] = za[:, better]
+            r_acc[:, acc] = np.stack([r0, r1])[:, better]
+            jac[:, acc] = np.stack([a - 1.0, b * sc, c / sc, d - 1.0])[:, better]
+            mu[acc] /= 3.0
+            # reject: back to the accepted point, stiffen μ
+            rej = active[~done & ~better]
+            mu[rej] *= 4.0
+            live = active[~done & (mu[active] < 1e8)]
+            j00, j01, j10, j11 = jac[:, live]
+            q0, q1 = r_acc[:, live]
+            # (JᵀJ + μ diag(JᵀJ)) δ = −Jᵀ r
+            a00 = j00 * j00 + j10 * j10
+            a11 = j01 * j01 + j11 * j11
+            a01 = j00 * j01 + j10 * j11
+            g0 = j00 * q0 + j10 * q1
+            g1 = j01 * q0 + j11 * q1
+            a00, a11 = a00 * (1.0 + mu[live]), a11 * (1.0 + mu[live])
+            det = a00 * a11 - a01 * a01
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s0 = -(a11 * g0 - a01 * g1) / det
+                s1 = -(a00 * g1 - a01 * g0) / det
+                cap = np.maximum(1.0, np.maximum(np.abs(s0), np.abs(s1)) / 0.5)
+            fine = np.isfinite(s0) & np.isfinite(s1)
+            live = live[fine]
+            z[0, live] = z_acc[0, live] + (s0 / cap)[fine]
+            z[1, live] = z_acc[1, live] + (s1 / cap)[fine] * W[live]
+            active = live
+    nan = np.where(converged, 0.0, np.nan)
+    fl = classify_monodromy(trace, cv / J, 2.0 * np.pi / W)
+    return OrbitFloquet(
+        floquet=HillFloquet(*(getattr(fl, f).reshape(shape) for f in HillFloquet.__slots__)),
+        psi0=(z[0] + nan).reshape(shape),
+        psidot0=(z[1] + nan).reshape(shape),
+        ripple=ripple.reshape(shape),
+        converged=converged.reshape(shape),
+        iterations=iterations.reshape(shape),
     )
 
 
