@@ -4,6 +4,7 @@ Run as a script (nothing is asserted; the machine's load changes absolute number
 the ratios less so)::
 
     python benchmarks/bench_mpc.py [--steps 3000] [--solvers daqp,osqp] [--horizons 10,20,40]
+                                   [--run-t-end 100] [--run-repeat 3]
 
 Each case steps :class:`drillctl.controllers.MPCController` in closed loop with the
 ZOH-sampled linear torsional model (the MPC's own prediction model), starting from
@@ -17,6 +18,15 @@ Baselines measured in the same run: the LQR law's ``step``
 (:class:`drillctl.controllers.LQRController`, the same arithmetic the compiled loop
 runs) and a dense ``numpy.linalg.solve`` of the unconstrained QP of the same size.
 Target: median QP time < 2 ms.
+
+Whole run (``--run-t-end`` s, 0 skips it): :func:`drillctl.simulate.simulate` of the
+hybrid plant from rest at ω0 = 9 rad/s with the default MPC (Python sample loop) and
+with the LQR controller (its law runs inside the compiled integrator), best of
+``--run-repeat`` runs each after a warm-up run (numba compile, casadi plugin load).
+Reported: wall and process-CPU time of each, their ratio (MPC / compiled LQR), and the
+MPC run split into the QP calls (``mpc.stats``), the integration
+(``result.integration_seconds``) and the rest (estimator, targets, solver status, the
+Python loop).
 """
 
 from __future__ import annotations
@@ -29,6 +39,7 @@ import numpy as np
 
 from drillctl.controllers import LQRController, MPCController, MPCOptions, sampled_plant
 from drillctl.parameters import DrillstringParameters, DriveParameters
+from drillctl.simulate import Scenario, simulate
 
 T = 0.01
 
@@ -52,11 +63,32 @@ def _pct(a: np.ndarray) -> dict[str, float]:
     return {"median_ms": float(np.median(a) * 1e3), "p99_ms": float(np.percentile(a, 99) * 1e3)}
 
 
+def _whole_run(make, t_end: float, repeat: int, params, drive) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """Best-of-``repeat`` wall and CPU time (s) of a closed-loop run, after a warm-up run."""
+    simulate(params, Scenario(table_speed=9.0, t_end=1.0), drive=drive, controller=make())
+    best: dict[str, float] = {}
+    for _ in range(repeat):
+        ctl = make()
+        c0, t0 = time.process_time(), time.perf_counter()
+        res = simulate(params, Scenario(table_speed=9.0, t_end=t_end), drive=drive, controller=ctl)
+        row = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
+        row["integration_s"] = res.integration_seconds
+        stats = getattr(ctl, "stats", None)
+        if stats is not None:
+            row["qp_s"] = float(np.sum(stats.solve_time))
+            row["rest_s"] = row["wall_s"] - row["qp_s"] - row["integration_s"]
+        if not best or row["cpu_s"] < best["cpu_s"]:
+            best = row
+    return best
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--solvers", default="daqp,osqp")
     ap.add_argument("--horizons", default="10,20,40")
+    ap.add_argument("--run-t-end", type=float, default=100.0, help="whole-run length (s); 0: skip")
+    ap.add_argument("--run-repeat", type=int, default=3)
     args = ap.parse_args()
     params, drive = DrillstringParameters(), DriveParameters()
     n = args.steps
@@ -102,6 +134,27 @@ def main() -> None:
                 f"{row['step_thread_cpu']['p99_ms']:.3f} ms",
                 flush=True,
             )
+    if args.run_t_end > 0:
+        mpc_run = _whole_run(
+            lambda: MPCController(params, drive), args.run_t_end, args.run_repeat, params, drive
+        )
+        lqr_run = _whole_run(
+            lambda: LQRController(params, drive), args.run_t_end, args.run_repeat, params, drive
+        )
+        ratio = {k: mpc_run[k] / lqr_run[k] for k in ("wall_s", "cpu_s")}
+        results[f"whole run {args.run_t_end:g} s"] = {
+            "mpc": mpc_run,
+            "lqr_compiled": lqr_run,
+            "mpc_over_lqr": ratio,
+        }
+        print(
+            f"whole {args.run_t_end:g}-s run: MPC {mpc_run['wall_s']:.2f} s wall "
+            f"({mpc_run['cpu_s']:.2f} s CPU; QP {mpc_run['qp_s']:.2f} s, integration "
+            f"{mpc_run['integration_s']:.2f} s, rest {mpc_run['rest_s']:.2f} s), compiled LQR "
+            f"{lqr_run['wall_s']:.2f} s wall ({lqr_run['cpu_s']:.2f} s CPU): "
+            f"MPC / LQR = {ratio['wall_s']:.1f} (wall), {ratio['cpu_s']:.1f} (CPU)",
+            flush=True,
+        )
     print(json.dumps(results, indent=2))
 
 
