@@ -214,12 +214,29 @@ def _contact_g(which, t, y, p, u, mode, sigma):  # pragma: no cover - compiled
     which 0: normal force F_r (leave the wall); 1 (rolling): μ F_r - |F_θ| (start to
     slide); 1 (sliding): σ S (sliding velocity reaches zero).
     """
+    g0, g1 = _contact_gs(t, y, p, u, mode, sigma)
+    return g0 if which == 0 else g1
+
+
+@njit(**_JIT)
+def _contact_gs(t, y, p, u, mode, sigma):  # pragma: no cover - compiled
+    """Both contact event functions (see :func:`_contact_g`) from one evaluation."""
     _, forces = contact_derivatives(t, y, p, u, mode, sigma)
-    if which == 0:
-        return forces[0]
     if mode == ROLLING:
-        return p[P_MU] * forces[0] - abs(forces[1])
-    return sigma * forces[2]
+        g1 = p[P_MU] * forces[0] - abs(forces[1])
+    else:
+        g1 = sigma * forces[2]
+    return forces[0], g1
+
+
+@njit(**_JIT)
+def _contact_samples(y_old, F, t, h, p, u, mode, sigma, ytmp, gs):  # pragma: no cover
+    """Both contact functions at the ``N_SUB + 1`` sub-samples of the step, into
+    ``gs`` (2, N_SUB + 1): one right-hand side per sample serves both."""
+    gs[0, 0], gs[1, 0] = _contact_gs(t, state_tuple(y_old), p, u, mode, sigma)
+    for k in range(1, N_SUB + 1):
+        _dense(k / N_SUB, y_old, F, ytmp)
+        gs[0, k], gs[1, k] = _contact_gs(t + k / N_SUB * h, state_tuple(ytmp), p, u, mode, sigma)
 
 
 @njit(**_JIT)
@@ -415,8 +432,9 @@ def _contact_crossing(
 ):  # pragma: no cover - compiled
     """First crossing of contact function ``which`` from > 0 to <= 0 in the step.
 
-    Samples the function (:func:`_contact_g`) at the ``N_SUB`` sub-samples of the
-    interpolant.  Two cases the samples alone would miss are searched inside:
+    Starts from the function's values at the ``N_SUB + 1`` sub-samples of the
+    interpolant, ``gs[which]`` (:func:`_contact_samples`).  Two cases the samples alone
+    would miss are searched inside:
 
     * the function starts at its zero (right after a switch: σS = 0 when sliding
       starts from rolling) and is not positive at the first sub-sample: its maximum
@@ -427,31 +445,28 @@ def _contact_crossing(
 
     Returns (s_lo, s_hi, g_lo, g_hi) with g_lo > 0 >= g_hi, or s_hi = -1 (none).
     """
-    gs[0] = _contact_g(which, t, state_tuple(y_old), p, u, mode, sigma)
-    for k in range(1, N_SUB + 1):
-        _dense(k / N_SUB, y_old, F, ytmp)
-        gs[k] = _contact_g(which, t + k / N_SUB * h, state_tuple(ytmp), p, u, mode, sigma)
+    g = gs[which]  # a view of the row
     k_first = 0
-    if not gs[0] > 0.0:
-        if gs[1] > 0.0:
+    if not g[0] > 0.0:
+        if g[1] > 0.0:
             k_first = 1
         else:
             s_top, g_top = _golden(
                 which, 0.0, 1.0 / N_SUB, True, y_old, F, t, h, p, u, mode, sigma, ytmp
             )
             if g_top > 0.0:
-                return s_top, 1.0 / N_SUB, g_top, gs[1]
+                return s_top, 1.0 / N_SUB, g_top, g[1]
             return 0.0, 0.0, 0.0, 0.0
     scale = 0.0
     for k in range(N_SUB + 1):
-        scale = max(scale, abs(gs[k]))
+        scale = max(scale, abs(g[k]))
     k_min = k_first
     for k in range(k_first + 1, N_SUB + 1):
-        if gs[k] <= 0.0:
-            return (k - 1) / N_SUB, k / N_SUB, gs[k - 1], gs[k]
-        if gs[k] < gs[k_min]:
+        if g[k] <= 0.0:
+            return (k - 1) / N_SUB, k / N_SUB, g[k - 1], g[k]
+        if g[k] < g[k_min]:
             k_min = k
-    if gs[k_min] >= DIP_FRACTION * scale:
+    if g[k_min] >= DIP_FRACTION * scale:
         return 0.0, -1.0, 0.0, 0.0
     a = max(k_min - 1, k_first) / N_SUB
     b = min(k_min + 1, N_SUB) / N_SUB
@@ -461,7 +476,7 @@ def _contact_crossing(
     k_lo = max(math.floor(s_dip * N_SUB), k_first)
     if k_lo / N_SUB >= s_dip:
         k_lo = max(k_lo - 1, k_first)
-    return k_lo / N_SUB, s_dip, gs[k_lo], g_dip
+    return k_lo / N_SUB, s_dip, g[k_lo], g_dip
 
 
 @njit(**_JIT)
@@ -538,7 +553,7 @@ def advance(
     before = np.empty(NX)
     a5v = np.empty(NX)
     a3v = np.empty(NX)
-    gsub = np.empty(N_SUB + 1)
+    gsub = np.empty((2, N_SUB + 1))
     u = ws[WS_U]
     max_steps = opt[O_MAX_STEPS]
     max_events = opt[O_MAX_EVENTS]
@@ -719,6 +734,7 @@ def advance(
             else:
                 # sustained contact: normal force (0) and friction/slip (1) on the interpolant;
                 # the restart state is the crossed side, where the new mode is consistent
+                _contact_samples(y_old, Fd, t, h, p, u, mode, sigma, ytmp, gsub)
                 for which in range(2):
                     s_lo, s_hi, g_lo, g_hi = _contact_crossing(
                         which, y_old, Fd, t, h, p, u, mode, sigma, ytmp, gsub
