@@ -224,3 +224,17 @@ def test_sin_of_multiple_angle_by_recurrence(n: int) -> None:
         rhs_free_nb(0.5, x, model.packed, 0.0, dy)
         # atol 1e-11: the reference's own sin(n*phi) error (above) times k0 eps |x| / M
         np.testing.assert_allclose(dy, rhs(0.5, x, None, model), rtol=1e-12, atol=1e-11)
+
+
+def test_param_tuple_carries_every_packed_parameter() -> None:
+    """The compiled kernels read the parameters from ``param_tuple(packed)``: it must
+    hold every entry of the packed vector in order (a new parameter added to N_P but
+    not to the tuple would silently read as missing)."""
+    from drillctl.dynamics import N_P, param_tuple, state_tuple
+
+    packed = np.arange(N_P, dtype=float) * 1.5 + 0.25
+    assert param_tuple(packed) == tuple(packed)
+    model = plant_model(DrillstringParameters(), table_speed=9.0)
+    assert len(param_tuple(model.packed)) == model.packed.shape[0] == N_P
+    x = np.linspace(-1.0, 1.0, 8)
+    assert state_tuple(x) == tuple(x)
