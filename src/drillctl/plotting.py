@@ -79,7 +79,9 @@ def plot_run(result: SimulationResult, path: str | Path, *, title: str | None = 
             f"{result.status.name}"
         )
     fig.suptitle(title, fontsize=10)
-    path = Path(path)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    from .results import write_atomically
+
+    try:
+        return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=120))
+    finally:
+        plt.close(fig)

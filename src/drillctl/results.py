@@ -12,6 +12,8 @@ from __future__ import annotations
 import enum
 import json
 import math
+import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,7 +24,34 @@ from .dynamics import STATE_LABELS, STATE_UNITS
 from .errors import DataError
 from .parameters import LumpedParameters
 
-__all__ = ["EVENT_DTYPE", "ContactState", "EventKind", "SimulationResult", "Status"]
+__all__ = [
+    "EVENT_DTYPE",
+    "ContactState",
+    "EventKind",
+    "SimulationResult",
+    "Status",
+    "write_atomically",
+]
+
+
+def write_atomically(path: str | Path, write: Callable[[Path], object]) -> Path:
+    """Call ``write(tmp)`` on a temporary file next to ``path``, then rename it to ``path``.
+
+    A failed or interrupted write leaves no partial file and keeps what ``path`` held
+    before; the temporary name keeps the suffix (formats chosen by suffix still work).
+    An :class:`OSError` (missing directory, full disk) becomes a one-line
+    :class:`~drillctl.errors.DataError`.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise DataError(f"cannot write {str(path)!r}: {exc}") from None
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
 
 
 class Status(enum.Enum):
@@ -329,9 +358,8 @@ class SimulationResult:
 
     def to_netcdf(self, path: str | Path) -> Path:
         """Write NetCDF-4 (h5netcdf engine)."""
-        path = Path(path)
-        self.to_xarray().to_netcdf(path, engine="h5netcdf")
-        return path
+        ds = self.to_xarray()
+        return write_atomically(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
 
     @classmethod
     def from_netcdf(cls, path: str | Path) -> SimulationResult:
@@ -376,7 +404,6 @@ class SimulationResult:
 
     def to_csv(self, path: str | Path) -> Path:
         """Write the time series (states and derived signals) as CSV with a units header row."""
-        path = Path(path)
         cols: list[tuple[str, str, np.ndarray]] = [("time", "s", self.time)]
         cols += [
             (lab, unit, row)
@@ -396,8 +423,12 @@ class SimulationResult:
             cols.append(("motor_torque", "N m", self.motor_torque))
         table = np.column_stack([c[2] for c in cols])
         header = ",".join(c[0] for c in cols) + "\n" + ",".join(f"[{c[1]}]" for c in cols)
-        np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.12g")
-        return path
+        return write_atomically(
+            path,
+            lambda tmp: np.savetxt(
+                tmp, table, delimiter=",", header=header, comments="", fmt="%.12g"
+            ),
+        )
 
 
 def _finite_or_none(v: float) -> float | None:

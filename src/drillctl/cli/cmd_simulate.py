@@ -40,14 +40,39 @@ def _clean(v: object) -> object:
     return v
 
 
+def _check_output(option: str, name: str, suffixes: tuple[str, ...], what: str) -> None:
+    """Refuse an output path that cannot be written before anything runs."""
+    from ..errors import bad_value
+
+    path = Path(name)
+    if path.suffix.lower() not in suffixes:
+        raise bad_value(option, name, f"{what} ending in {', '.join(suffixes)}")
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir() or not parent.is_dir():
+        raise bad_value(
+            option,
+            name,
+            "a file in an existing directory",
+            "it is a directory" if path.is_dir() else f"create {str(parent)!r} first",
+        )
+
+
+def _figure_suffixes() -> tuple[str, ...]:
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return tuple(sorted("." + s for s in FigureCanvasBase.get_supported_filetypes()))
+
+
 def run(args: argparse.Namespace) -> int:
     from ..config import load_config
     from ..errors import ConfigError
     from ..measurement import MeasurementModel
     from ..simulate import Scenario, SimulationOptions, simulate
 
-    if args.out and Path(args.out).suffix.lower() not in (".nc", ".csv"):
-        raise ConfigError(f"--out = {args.out!r}: expected a file name ending in .nc or .csv")
+    if args.out:
+        _check_output("--out", args.out, (".nc", ".csv"), "a file name")
+    if args.plot:
+        _check_output("--plot", args.plot, _figure_suffixes(), "a figure file")
     cfg = load_config(args.config)
     sim_table = dict(cfg.simulation)
     if args.rtol is not None:
