@@ -24,6 +24,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="kind speed: add the torsional growth rate about the periodic orbit (slower)",
     )
+    p.add_argument(
+        "--torsion-linearization",
+        choices=("orbit", "uniform"),
+        default="orbit",
+        help="kind bit: torsional Floquet about the periodic orbit (default; uniform rotation "
+        "where none is found, hatched on the figure) or about uniform rotation (faster, "
+        "over-predicts the torsional tongues)",
+    )
     p.add_argument("--eps-max", type=float, default=1.0, help="largest ε (kind eps)")
     p.add_argument("--n-eps", type=int, default=101, help="number of ε values (kind eps)")
     p.add_argument("--tf-max", type=float, default=8e3, help="largest T_f in N·m (kind bit)")
@@ -50,7 +58,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         from tqdm import tqdm
 
-        total = args.n_w0 * (2 if args.orbit and args.kind == "speed" else 1)
+        two_passes = (args.orbit and args.kind == "speed") or (
+            args.kind == "bit" and args.torsion_linearization == "orbit"
+        )
+        total = args.n_w0 * (2 if two_passes else 1)
         bar = tqdm(total=total, unit="speeds", file=sys.stderr, disable=None)
     except ImportError:  # tqdm is an optional ([sweep]) dependency
         bar = None
@@ -76,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
             wob_amplitude=(0.0, args.ff_max, args.n_ff),
             whirl_amplitude=args.whirl_amplitude,
             structural_damping_ratio=args.damping_ratio,
+            torsion_linearization=args.torsion_linearization,
             plot=args.plot,
             progress=progress,
         )

@@ -732,14 +732,19 @@ def plot_stability_chart(
     elif "Tf" in ds.dims:
         ffs = ds["Ff"].values
         pick = sorted({0, len(ffs) // 2, len(ffs) - 1})
-        fig = Figure(figsize=(4 * len(pick), 4), layout="constrained")
+        fig = Figure(figsize=(4 * len(pick), 4.4), layout="constrained")
         axes = list(fig.subplots(1, len(pick), squeeze=False, sharey=True)[0])
+        tf_k = ds["Tf"].values / 1e3
+        orbit = ds.attrs.get("torsion_linearization") == "orbit"
         for ax, i in zip(axes, pick, strict=True):
             stable = ds["stable"].isel(Ff=i).values.T
-            ax.pcolormesh(w0, ds["Tf"].values / 1e3, stable, shading="auto", cmap="RdYlGn",
-                          vmin=0, vmax=1)  # fmt: skip
+            ax.pcolormesh(w0, tf_k, stable, shading="auto", cmap="RdYlGn", vmin=0, vmax=1)
             ax.set_title(f"F_f = {ffs[i] / 1e3:g} kN (green: stable)")
+        if orbit:
+            _torsion_overlays(ds, axes, w0, tf_k)
         axes[0].set_ylabel("torque-on-bit amplitude T_f (kN·m)")
+        how = "about the periodic orbit" if orbit else "about uniform rotation"
+        fig.suptitle(f"Linear stability, both modes; torsion {how}")
     else:
         fig = Figure(figsize=(7, 4), layout="constrained")
         ax = fig.subplots()
@@ -760,6 +765,11 @@ def plot_stability_chart(
         ax.set_title("Linear stability over table speed")
     if "eps" in ds.dims:  # a lateral chart: torsional bands would mislead
         critical = [c for c in critical or [] if c.mode == "bending"]
+    elif ds.attrs.get("torsion_linearization") == "orbit":
+        # the tongues of critical_speeds are about uniform rotation (and at one T_f)
+        critical = [
+            c for c in critical or [] if not (c.mode == "torsional" and c.kind == "parametric")
+        ]
     for ax in axes:
         for c in critical or []:
             if c.kind == "forced":
@@ -773,6 +783,58 @@ def plot_stability_chart(
     if path is not None:
         fig.savefig(path, dpi=120)
     return fig
+
+
+def _edges(v: np.ndarray) -> np.ndarray:
+    """Cell edges around increasing centres: midpoints, half a gap beyond the ends."""
+    v = np.asarray(v, dtype=float)
+    if v.size == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate(([v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]))
+
+
+def _torsion_overlays(ds: xr.Dataset, axes, w0: np.ndarray, tf_k: np.ndarray) -> None:
+    """Hatch the cells where torsion fell back to uniform rotation; dash that boundary."""
+    from matplotlib.collections import PolyCollection
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    ordered = np.all(np.diff(w0) > 0) and np.all(np.diff(tf_k) > 0)
+    fallback = ds["torsional_linearization"].values == 1  # (w0, Tf)
+    we, te = _edges(w0), _edges(tf_k)
+    ii, jj = np.nonzero(fallback)
+    boxes = [
+        [(we[i], te[j]), (we[i + 1], te[j]), (we[i + 1], te[j + 1]), (we[i], te[j + 1])]
+        for i, j in zip(ii, jj, strict=True)
+    ]
+    handles = []
+    for ax in axes:
+        if boxes and ordered:
+            ax.add_collection(
+                PolyCollection(boxes, facecolor="none", edgecolor="0.25", hatch="///", lw=0)
+            )
+        if ordered and w0.size > 1 and tf_k.size > 1:
+            ax.contour(w0, tf_k, ds["torsional_uniform_stability_index"].values.T, [0.0],
+                       colors="k", linestyles="--", linewidths=0.8)  # fmt: skip
+            # the orbit boundary only: an orbit cell next to a fallback cell is no edge
+            about_orbit = np.where(fallback, np.nan, ds["torsional_stability_index"].values)
+            ax.contour(w0, tf_k, about_orbit.T, [0.0], colors="k", linewidths=0.8)
+    if ordered:
+        handles += [
+            Line2D([], [], color="k", lw=0.8, label="torsional boundary, periodic orbit"),
+            Line2D([], [], color="k", lw=0.8, ls="--", label="torsional, uniform rotation"),
+        ]
+        if boxes:
+            handles.append(
+                Patch(
+                    facecolor="none",
+                    edgecolor="0.25",
+                    hatch="///",
+                    label="no periodic orbit: uniform rotation",
+                )
+            )
+        axes[-1].legend(handles=handles, loc="upper right", fontsize="small")
 
 
 def _rpm(w):
@@ -795,6 +857,7 @@ def write_chart(
     wob_amplitude: tuple[float, float, int] = (0.0, 200e3, 21),
     whirl_amplitude: float = 0.0,
     structural_damping_ratio: float = 0.0,
+    torsion_linearization: TorsionLinearization = "orbit",
     plot: str | Path | None = None,
     progress: Progress | None = None,
 ) -> Path:
@@ -802,7 +865,9 @@ def write_chart(
 
     ``kind``: ``"eps"`` (:func:`eps_chart`), ``"speed"`` (:func:`speed_chart`) or
     ``"bit"`` (:func:`bit_excitation_chart`); ``orbit`` adds the orbit-based torsional
-    growth rate to the speed chart.  Writes ``path`` with the h5netcdf engine
+    growth rate to the speed chart; ``torsion_linearization`` is that of
+    :func:`bit_excitation_chart` (kind ``"bit"``; the ``"eps"`` chart has no torsion).
+    Writes ``path`` with the h5netcdf engine
     (the critical speeds of the range go into the ``critical_speeds`` attribute, JSON)
     and, if ``plot`` is given, the figure (format from its suffix).  Returns the NetCDF
     path.  The arguments, the output paths and the grid size (at most
@@ -814,6 +879,7 @@ def write_chart(
         raise bad_value("kind", kind, "'eps', 'speed' or 'bit'")
     if orbit and kind != "speed":
         raise bad_value("orbit", orbit, "False unless kind = 'speed'", "orbit rates are 1-D in ω0")
+    _check_linearization(torsion_linearization)
     sizes = {"w0": _grid_size("w0 num", w0[2])}
     if kind == "eps":
         sizes["eps"] = _grid_size("eps num", eps[2])
@@ -851,6 +917,7 @@ def write_chart(
             np.linspace(*tob_amplitude),
             np.linspace(*wob_amplitude),
             damping=damping,
+            torsion_linearization=torsion_linearization,
             progress=progress,
         )
     crit = critical_speeds(lp, w0[0], w0[1], damping=damping)
