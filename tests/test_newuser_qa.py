@@ -8,12 +8,14 @@ cases no issue named; the docstring says what happened before.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from drillctl.cli import main
-from drillctl.errors import DataError
-from drillctl.simulate import Scenario, simulate
+from drillctl.errors import ConfigError, DataError
+from drillctl.simulate import Scenario, SimulationOptions, simulate
 
 
 def _fails(capsys, argv: list[str], *needles: str) -> str:
@@ -84,3 +86,100 @@ def test_a_failed_write_leaves_no_partial_file(tmp_path, monkeypatch, suffix) ->
             res.to_netcdf(target)
     assert target.read_text() == "previous result"
     assert sorted(p.name for p in tmp_path.iterdir()) == [target.name]
+
+
+# ------------------------------------------------------------------ options and scenario
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"atol": "x"}, "atol"),
+        ({"atol": [1e-9] * 7 + ["a"]}, "atol"),
+        ({"atol": math.inf}, "atol"),
+        ({"contact_entry_speed": "x"}, "contact_entry_speed"),
+        ({"contact_entry_speed": math.nan}, "contact_entry_speed"),
+        ({"angle_atol": True}, "angle_atol"),
+        ({"angle_atol": math.inf}, "angle_atol"),
+        ({"event_tol": math.inf}, "event_tol"),
+        ({"slip_tol": math.inf}, "slip_tol"),
+    ],
+)
+def test_simulation_options_reject_bad_values_by_name(kwargs, name) -> None:
+    """Before: strings raised numpy's ValueError / a TypeError from a comparison, and
+    NaN/inf tolerances or True as a tolerance were accepted."""
+    with pytest.raises(ConfigError, match=f"^{name} = "):
+        SimulationOptions(**kwargs)
+
+
+def test_simulate_config_with_a_string_tolerance_is_a_one_line_error(capsys, tmp_path) -> None:
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[simulation]\ncontact_entry_speed = "fast"\n')
+    _fails(capsys, ["simulate", "--t-end", "1", "--config", str(cfg)], "contact_entry_speed")
+
+
+def test_numpy_scalars_are_numbers() -> None:
+    """Before: Scenario(table_speed=np.int64(9)) and SimulationOptions(max_steps=np.int64(..))
+    were refused as 'not a finite real number' (values taken from numpy arrays)."""
+    sc = Scenario(table_speed=np.int64(9), t_end=np.float32(2.0))
+    assert sc.table_speed == 9.0 and type(sc.table_speed) is float
+    assert type(sc.t_end) is float
+    opts = SimulationOptions(max_steps=np.int64(1000), rtol=np.float32(1e-6))
+    assert opts.max_steps == 1000 and type(opts.max_steps) is int
+
+
+def test_explicit_initial_state_of_text_is_a_config_error() -> None:
+    """Before: numpy's 'could not convert string to float' ValueError."""
+    with pytest.raises(ConfigError, match="^initial = "):
+        Scenario(initial=["a"] * 8)
+
+
+def test_negative_table_speed_is_refused() -> None:
+    """Before: ω0 < 0 ran and reported SUCCESS, although the bit-torque law
+    T0 + Tf sin nφ then drives the string backwards instead of resisting it (the
+    surface torque came out positive while the string turned backwards); linearize and
+    sweep already refused ω0 <= 0."""
+    with pytest.raises(ConfigError, match="^table_speed = -5"):
+        Scenario(table_speed=-5.0)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"params": "x"}, "params"),
+        ({"params": Scenario(t_end=1.0)}, "params"),
+        ({"scenario": {"t_end": 1.0}}, "scenario"),
+        ({"options": {"rtol": 1e-6}}, "options"),
+        ({"controller": "pi"}, "controller"),
+        ({"controller": object()}, "controller"),
+    ],
+)
+def test_simulate_names_an_argument_of_the_wrong_type(kwargs, name) -> None:
+    """Before: AttributeError ('str' object has no attribute 'lumped', ...)."""
+    kwargs.setdefault("scenario", Scenario(t_end=1.0))
+    with pytest.raises(ConfigError, match=f"^{name} = "):
+        simulate(**kwargs)
+
+
+def test_simulate_observer_of_the_wrong_type() -> None:
+    from drillctl.controllers import make_controller
+    from drillctl.parameters import DrillstringParameters, DriveParameters
+
+    ctrl = make_controller("pi", DrillstringParameters(), DriveParameters())
+    with pytest.raises(ConfigError, match="^observer = "):
+        simulate(scenario=Scenario(t_end=1.0), controller=ctrl, observer="ekf")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--t-end", "1e9"],
+        ["--t-end", "10", "--config", "OUTPUT_DT"],
+    ],
+)
+def test_more_output_samples_than_memory_is_a_one_line_error(capsys, tmp_path, argv) -> None:
+    """Before: numpy's MemoryError traceback ('Unable to allocate 745. GiB')."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[simulation]\noutput_dt = 1e-9\n")
+    argv = [str(cfg) if a == "OUTPUT_DT" else a for a in argv]
+    _fails(capsys, ["simulate", *argv], "output_dt", "t_end")

@@ -17,6 +17,8 @@ the compiled segment advance (slow path, :class:`SegmentSimulator`).
 from __future__ import annotations
 
 import math
+import numbers
+import os
 import time as _time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -46,9 +48,27 @@ static twist φ = -T0/k_T, collar at r = 0.05 b_c, θ = 0, laterally at rest."""
 
 
 def _real(name: str, v: Any) -> float:
-    if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v):
+    # numbers.Real also admits numpy scalars (np.int64, np.float32), not bool
+    if not isinstance(v, numbers.Real) or isinstance(v, bool) or not math.isfinite(v):
         raise bad_value(name, v, "a finite real number")
     return float(v)
+
+
+def _positive_real(name: str, v: Any, unit: str, *, allow_inf: bool = False) -> float:
+    ok = isinstance(v, numbers.Real) and not isinstance(v, bool) and float(v) > 0
+    if not ok or (not allow_inf and not math.isfinite(v)):
+        raise bad_value(name, v, f"a {'' if allow_inf else 'finite '}value > 0{unit}")
+    return float(v)
+
+
+def _short(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else f"<{type(v).__name__} object>"
+
+
+def _check_type(name: str, value: Any, cls: type, hint: str = "") -> None:
+    if not isinstance(value, cls):
+        raise ConfigError(f"{name} = {_short(value)}: expected a {cls.__name__}{hint}")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -77,11 +97,18 @@ class Scenario:
     torsion: bool = True
 
     def __post_init__(self) -> None:
-        _real("table_speed", self.table_speed)
-        _real("speed_amplitude", self.speed_amplitude)
-        if _real("speed_frequency", self.speed_frequency) < 0:
+        for name in ("table_speed", "speed_amplitude", "speed_frequency", "t_end"):
+            object.__setattr__(self, name, _real(name, getattr(self, name)))
+        if self.table_speed < 0:
+            # T(φ) = T0 + Tf sin nφ resists forward rotation only
+            raise bad_value(
+                "table_speed",
+                self.table_speed,
+                ">= 0 rad/s (the bit-torque law assumes forward rotation)",
+            )
+        if self.speed_frequency < 0:
             raise bad_value("speed_frequency", self.speed_frequency, ">= 0 rad/s")
-        if not _real("t_end", self.t_end) > 0:
+        if not self.t_end > 0:
             raise bad_value("t_end", self.t_end, "> 0 s")
         if isinstance(self.initial, str):
             if self.initial not in INITIAL_CONDITIONS:
@@ -89,7 +116,10 @@ class Scenario:
                     "initial", self.initial, f"one of {INITIAL_CONDITIONS} or a state of 8 numbers"
                 )
         else:
-            arr = np.asarray(self.initial, dtype=float)
+            try:
+                arr = np.asarray(self.initial, dtype=float)
+            except (TypeError, ValueError):
+                arr = np.full(1, np.nan)
             if arr.shape != (8,) or not np.all(np.isfinite(arr)):
                 raise bad_value("initial", self.initial, "a finite state of shape (8,)")
             object.__setattr__(self, "initial", tuple(float(v) for v in arr))
@@ -146,29 +176,39 @@ class SimulationOptions:
     max_step: float = math.inf
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.rtol, int | float) and 1e-14 <= self.rtol <= 1e-2):
+        rtol = self.rtol
+        if not (isinstance(rtol, numbers.Real) and not isinstance(rtol, bool)
+                and 1e-14 <= rtol <= 1e-2):  # fmt: skip
             raise bad_value("rtol", self.rtol, "a value in [1e-14, 1e-2]")
+        object.__setattr__(self, "rtol", float(rtol))
         if self.atol is not None:
-            arr = np.atleast_1d(np.asarray(self.atol, dtype=float))
-            if arr.shape not in ((1,), (8,)) or not np.all(arr > 0):
-                raise bad_value("atol", self.atol, "a positive number or 8 positive numbers")
+            try:
+                arr = np.atleast_1d(np.asarray(self.atol, dtype=float))
+            except (TypeError, ValueError):
+                arr = np.full(1, np.nan)
+            if arr.shape not in ((1,), (8,)) or not np.all((arr > 0) & np.isfinite(arr)):
+                raise bad_value(
+                    "atol", self.atol, "a finite positive number or 8 finite positive numbers"
+                )
             object.__setattr__(
                 self, "atol", float(arr[0]) if arr.shape == (1,) else tuple(float(v) for v in arr)
             )
-        if self.angle_atol is not None and not (
-            isinstance(self.angle_atol, int | float) and self.angle_atol > 0
-        ):
-            raise bad_value("angle_atol", self.angle_atol, "> 0 rad")
+        if self.angle_atol is not None:
+            object.__setattr__(
+                self, "angle_atol", _positive_real("angle_atol", self.angle_atol, " rad")
+            )
         for name in ("output_dt", "event_tol", "restart_offset", "slip_tol", "max_step"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and not isinstance(v, bool) and v > 0):
-                raise bad_value(name, v, "> 0")
-        if self.contact_entry_speed < 0:
-            raise bad_value("contact_entry_speed", self.contact_entry_speed, ">= 0 m/s")
+            value = _positive_real(name, getattr(self, name), "", allow_inf=name == "max_step")
+            object.__setattr__(self, name, value)
+        v = self.contact_entry_speed
+        if not (isinstance(v, numbers.Real) and not isinstance(v, bool) and float(v) >= 0):
+            raise bad_value("contact_entry_speed", v, ">= 0 m/s")
+        object.__setattr__(self, "contact_entry_speed", float(v))
         for name in ("max_steps", "max_events"):
             v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+            if not isinstance(v, numbers.Integral) or isinstance(v, bool) or v < 1:
                 raise bad_value(name, v, "a whole number >= 1")
+            object.__setattr__(self, name, int(v))
         if self.restart_offset >= 1e-3:
             raise bad_value("restart_offset", self.restart_offset, "< 1e-3 (a relative distance)")
 
@@ -214,13 +254,34 @@ def initial_state(model: PlantModel, initial: str | Sequence[float]) -> np.ndarr
         x[4], x[5] = x[6], x[7]  # the collar is locked to the table
     if math.hypot(x[0], x[1]) >= lp.b_c:
         raise bad_value(
-            "initial", tuple(x), f"the collar inside the clearance, r < b_c = {lp.b_c:.6g} m"
+            "initial",
+            tuple(float(v) for v in x),
+            f"the collar inside the clearance, r < b_c = {lp.b_c:.6g} m",
         )
     return x
 
 
+_BYTES_PER_OUTPUT_SAMPLE = 200
+"""Memory of one output sample: the integrator's buffers (states, contact mode, torque,
+time) and the result's copies of them (measured: 1.8 GB for 10^7 samples)."""
+
+
+def _memory_bytes() -> float:
+    try:
+        return float(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):  # not POSIX: assume a 16 GiB machine
+        return 16.0 * 2**30
+
+
 def _output_times(t_end: float, dt: float) -> np.ndarray:
     n = math.floor(t_end / dt * (1 + 1e-12)) + 1
+    need, have = n * _BYTES_PER_OUTPUT_SAMPLE, _memory_bytes()
+    if need > have:
+        raise ConfigError(
+            f"t_end / output_dt = {t_end:g} s / {dt:g} s = {n:.3g} output samples need "
+            f"≈ {need / 2**30:.3g} GiB, more than this machine's {have / 2**30:.3g} GiB; "
+            "raise [simulation] output_dt or shorten t_end"
+        )
     t = dt * np.arange(n)
     if t_end - t[-1] > 1e-9 * dt:
         t = np.append(t, t_end)
@@ -444,6 +505,32 @@ def simulate(
     params = DrillstringParameters() if params is None else params
     scenario = Scenario() if scenario is None else scenario
     options = SimulationOptions() if options is None else options
+    _check_type(
+        "params",
+        params,
+        DrillstringParameters,
+        "; pass the scenario as scenario=..." if isinstance(params, Scenario) else "",
+    )
+    _check_type("scenario", scenario, Scenario)
+    _check_type("options", options, SimulationOptions)
+    for name, value, cls in (("drive", drive, DriveParameters),
+                             ("measurement", measurement, MeasurementModel)):  # fmt: skip
+        if value is not None:
+            _check_type(name, value, cls)
+    if controller is not None and not (
+        callable(getattr(controller, "step", None)) and hasattr(controller, "sample_time")
+    ):
+        raise ConfigError(
+            f"controller = {_short(controller)}: expected a controller object with step(t, y, r) "
+            "and sample_time, e.g. drillctl.controllers.make_controller(name, params, drive)"
+        )
+    if observer is not None and not all(
+        callable(getattr(observer, m, None)) for m in ("reset", "step")
+    ):
+        raise ConfigError(
+            f"observer = {_short(observer)}: expected an observer object with reset() and "
+            "step(t, y, u), e.g. drillctl.observers.make_observer(name, params, drive)"
+        )
     if state_source not in ("true", "observer"):
         raise bad_value("state_source", state_source, "'true' or 'observer'")
     if state_source == "observer" and observer is None:
