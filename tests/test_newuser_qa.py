@@ -130,7 +130,7 @@ def test_numpy_scalars_are_numbers() -> None:
 
 def test_explicit_initial_state_of_text_is_a_config_error() -> None:
     """Before: numpy's 'could not convert string to float' ValueError."""
-    with pytest.raises(ConfigError, match="^initial = "):
+    with pytest.raises(ConfigError, match=r"^initial = "):
         Scenario(initial=["a"] * 8)
 
 
@@ -139,7 +139,7 @@ def test_negative_table_speed_is_refused() -> None:
     T0 + Tf sin nφ then drives the string backwards instead of resisting it (the
     surface torque came out positive while the string turned backwards); linearize and
     sweep already refused ω0 <= 0."""
-    with pytest.raises(ConfigError, match="^table_speed = -5"):
+    with pytest.raises(ConfigError, match=r"^table_speed = -5"):
         Scenario(table_speed=-5.0)
 
 
@@ -166,7 +166,7 @@ def test_simulate_observer_of_the_wrong_type() -> None:
     from drillctl.parameters import DrillstringParameters, DriveParameters
 
     ctrl = make_controller("pi", DrillstringParameters(), DriveParameters())
-    with pytest.raises(ConfigError, match="^observer = "):
+    with pytest.raises(ConfigError, match=r"^observer = "):
         simulate(scenario=Scenario(t_end=1.0), controller=ctrl, observer="ekf")
 
 
@@ -183,3 +183,28 @@ def test_more_output_samples_than_memory_is_a_one_line_error(capsys, tmp_path, a
     cfg.write_text("[simulation]\noutput_dt = 1e-9\n")
     argv = [str(cfg) if a == "OUTPUT_DT" else a for a in argv]
     _fails(capsys, ["simulate", *argv], "output_dt", "t_end")
+
+
+# ------------------------------------------------------ config tables a command does not use
+
+
+@pytest.mark.parametrize(
+    ("table", "needles"),
+    [
+        ("[measurement]\nnoise = 1\n", ("noise", "[measurement]", "torque_noise_std")),
+        ("[observer]\ntorque_noyse = 1\n", ("torque_noyse", "[observer]", "torque_noise")),
+        ("[controller.pi]\nbandwith = 3\n", ("bandwith", "[controller.pi]", "bandwidth")),
+        ("[controller.pii]\nbandwidth = 3\n", ("[controller.pii]", "[controller.pi]")),
+    ],
+)
+@pytest.mark.parametrize("command", [["simulate", "--t-end", "1"], ["params"]])
+def test_a_typo_in_any_table_is_an_error_even_where_unused(
+    capsys, tmp_path, table, needles, command
+) -> None:
+    """Before: `drillctl simulate` without --controller (and `drillctl params`) ran and
+    reported success with a misspelt [measurement]/[observer]/[controller.NAME] key:
+    the user believed a setting applied that was never read (the README promises that
+    unknown keys are errors)."""
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(table)
+    _fails(capsys, [*command, "--config", str(cfg)], *needles)

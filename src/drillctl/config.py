@@ -58,6 +58,23 @@ class Config:
     measurement: Mapping[str, Any] = field(default_factory=dict)
 
 
+def _check_unused_tables(data: Mapping[str, Any]) -> None:
+    """Check the keys of the tables a command may never read, so that a typo there is an
+    error for every command, not only for the ones that build the object."""
+    from .measurement import MeasurementModel
+
+    MeasurementModel.from_mapping(data.get("measurement", {}))
+    if data.get("observer"):  # observers import filterpy: only when there is a table
+        from .observers.model import ObserverOptions
+
+        ObserverOptions.from_mapping(data["observer"])
+    if data.get("controller"):
+        from .controllers.registry import _table
+
+        for name in data["controller"]:
+            _table(name, data["controller"])
+
+
 def load_config(source: str | Path | Mapping[str, Any] | None) -> Config:
     """Build a :class:`Config` from a TOML path, a parsed mapping, or ``None`` (defaults)."""
     if source is None:
@@ -72,6 +89,7 @@ def load_config(source: str | Path | Mapping[str, Any] | None) -> Config:
     for name in SECTIONS:
         if name in data and not isinstance(data[name], Mapping):
             raise ConfigError(f"[{name}] must be a table, found {data[name]!r}")
+    _check_unused_tables(data)
     return Config(
         plant=DrillstringParameters.from_mapping(data.get("plant", {})),
         drive=DriveParameters.from_mapping(data.get("drive", {})),
