@@ -33,7 +33,10 @@ Problem (one QP per sample, built once)
     and N rate constraints; it is a casadi ``conic`` (default plugin ``daqp``, a dual
     active-set solver; ``osqp`` and ``qpoases`` are also accepted — qpOASES prints
     its licence banner once when the plugin loads), called with the shifted previous
-    solution as the initial guess (used by the plugins that warm start).
+    solution as the initial guess (used by the plugins that warm start).  It is
+    evaluated through a casadi ``FunctionBuffer`` bound to preallocated arrays (``H``
+    and ``A`` written once): a dict call would convert every argument to a ``DM`` and
+    back, several times the cost of the solve (``benchmarks/bench_mpc.py``).
 
 Each step records the solver status and wall time in :attr:`MPCController.stats`;
 ``last_status`` holds the latest status.  If the solver fails the command falls
@@ -130,7 +133,7 @@ class MPCOptions:
 class MPCStats:
     """Per-step solver record of an :class:`MPCController` (since the last ``reset``)."""
 
-    solve_time: list[float] = field(default_factory=list)  # s, wall time of each QP call
+    solve_time: list[float] = field(default_factory=list)  # s, wall time of each QP evaluation
     status: list[str] = field(default_factory=list)
     success: list[bool] = field(default_factory=list)
 
