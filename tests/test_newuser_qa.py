@@ -9,6 +9,7 @@ cases no issue named; the docstring says what happened before.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,8 @@ import pytest
 from drillctl.cli import main
 from drillctl.errors import ConfigError, DataError
 from drillctl.simulate import Scenario, SimulationOptions, simulate
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "estimate_example.csv"
 
 
 def _fails(capsys, argv: list[str], *needles: str) -> str:
@@ -208,3 +211,26 @@ def test_a_typo_in_any_table_is_an_error_even_where_unused(
     cfg = tmp_path / "c.toml"
     cfg.write_text(table)
     _fails(capsys, [*command, "--config", str(cfg)], *needles)
+
+
+# ------------------------------------------------------------------ estimate
+
+
+@pytest.mark.parametrize(
+    ("scale", "needle"), [(1000.0, "sample interval 10 s"), (100.0, "diverged")]
+)
+def test_estimate_with_time_in_the_wrong_unit_is_an_error_not_nan(
+    capsys, tmp_path, scale, needle
+) -> None:
+    """Before: a recording with its time column in ms (10 ms read as 10 s, longer than
+    the 3.6-s torsional period) or cs (1 s) ran: the filter diverged to 1e125, then NaN,
+    and 'wrote est.csv' was reported as success.  Now: refused up front when the
+    interval aliases the torsional mode, and a diverged filter is an error."""
+    rows = EXAMPLE.read_text().splitlines()
+    header, body = rows[0], rows[1:]
+    scaled = [",".join([f"{float(r.split(',')[0]) * scale:g}", *r.split(",")[1:]]) for r in body]
+    data = tmp_path / "ms.csv"
+    data.write_text("\n".join([header, *scaled]) + "\n")
+    out = tmp_path / "est.csv"
+    _fails(capsys, ["estimate", str(data), "--out", str(out)], needle, "in seconds")
+    assert not out.exists()

@@ -234,7 +234,7 @@ def read_surface_csv(
             k = same[differ][0]
             raise DataError(
                 f"{where}: lines {line_of[k]} and {line_of[k + 1]} have the same time "
-                f"{data[k, 0]!r} s but different values; remove one of them"
+                f"{float(data[k, 0])!r} s but different values; remove one of them"
             )
         keep = np.ones(data.shape[0], dtype=bool)
         keep[same + 1] = False
@@ -329,7 +329,15 @@ def estimate_bit_speed(
             "the record has a motor-torque column: give the drive parameters ([drive])"
         )
     opts = options if options is not None else ObserverOptions()
-    opts = dataclasses.replace(opts, sample_time=float(np.median(np.diff(t))))
+    dt = float(np.median(np.diff(t)))
+    if dt >= math.pi / lumped.omega_s:
+        # sampled slower than twice per torsional period, the stick-slip mode aliases
+        raise DataError(
+            f"{record.source or 'record'}: median sample interval {dt:.6g} s; expected less "
+            f"than half the torsional period, pi/omega_s = {math.pi / lumped.omega_s:.3g} s "
+            "(is the time column in seconds?)"
+        )
+    opts = dataclasses.replace(opts, sample_time=dt)
     if x0 is None:
         model = TorsionalModel(lumped, drive, opts)
         torque0 = _first_finite(y[:, 0], lumped.T0)
@@ -341,12 +349,20 @@ def estimate_bit_speed(
     std = np.empty(t.size)
     nis = np.empty(t.size)
     every = max(1, t.size // 100)
-    for k in range(t.size):
-        states[:, k] = obs.step(t[k], y[k], u[k])
-        std[k] = obs.bit_speed_std
-        nis[k] = obs.nis
-        if progress is not None and ((k + 1) % every == 0 or k + 1 == t.size):
-            progress(k + 1, t.size)
+    with np.errstate(over="ignore", invalid="ignore"):  # a divergence is reported below
+        for k in range(t.size):
+            states[:, k] = obs.step(t[k], y[k], u[k])
+            std[k] = obs.bit_speed_std
+            nis[k] = obs.nis
+            if progress is not None and ((k + 1) % every == 0 or k + 1 == t.size):
+                progress(k + 1, t.size)
+    bad = np.flatnonzero(~np.isfinite(states).all(axis=0))
+    if bad.size:
+        raise DataError(
+            f"{record.source or 'record'}: the {observer} diverged (non-finite estimate) at "
+            f"t = {t[bad[0]]:.6g} s; check the units of the columns (time in seconds, "
+            "--torque-unit, --speed-unit) and the [plant] parameters"
+        )
     meta = {
         "observer": observer,
         "options": dataclasses.asdict(opts),
