@@ -610,16 +610,15 @@ def _run_python_loop(
     meas_hist: np.ndarray,
     u_log: np.ndarray,
 ) -> SimulationResult:
-    # Per sample only what changes is computed: times, references and noise rows are
-    # Python lists made once (the same numbers as indexing the arrays), the plant state is
-    # read as Python floats, and the observer is only touched when there is one.
+    # Per sample only what changes is computed: times and references are Python lists
+    # made once (the same numbers as indexing the arrays), the plant state is read as
+    # Python floats, and the observer is only touched when there is one.
     p = sim.model
     k_T = p.lumped.k_T
     delay = measurement.delay_samples
     n = t_samples.shape[0]
     est = np.full((n, 2), np.nan)
     times = t_samples.tolist()
-    noise_rows = noise.tolist()
     if p.speed_frequency:
         w0, wa, wr = p.table_speed, p.speed_amplitude, p.speed_frequency
         refs = [w0 + wa * math.sin(wr * tk) for tk in times]
@@ -635,7 +634,7 @@ def _run_python_loop(
     for k in range(n - 1):
         tk = times[k]
         _, _, _, _, phi, phi_dot, phi_d, omega_d = sim.y.tolist()
-        meas_hist[k] = measurement.apply((k_T * (phi_d - phi), omega_d), noise_rows[k])
+        meas_hist[k] = measurement.apply(np.array([k_T * (phi_d - phi), omega_d]), noise[k])
         m = meas_hist[k - delay if k >= delay else 0]
         y[0], y[1] = m[0], m[1]
         if observer is not None:

@@ -315,9 +315,9 @@ class MPCController:
         self._qp, self._qp_eval = S.buffer()
         for i, name in enumerate(S.name_in()):
             if self._qp_in[name].size:  # q, p (semidefinite cones) are empty
-                self._qp.set_arg(i, memoryview(self._qp_in[name]))
+                self._qp.set_arg(i, self._qp_in[name].data)
         for i, name in enumerate(S.name_out()):
-            self._qp.set_res(i, memoryview(self._qp_out[name]))
+            self._qp.set_res(i, self._qp_out[name].data)
         # per-sample work arrays of the estimator and targets
         self._zp = np.empty(4)
         self._zu = np.empty(4)
