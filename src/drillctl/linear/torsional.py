@@ -646,7 +646,7 @@ def torsional_orbit_floquet(
     guess: tuple[np.ndarray, np.ndarray] | None = None,
     phase_per_step: float = 0.05,
     min_steps: int = 64,
-    max_iter: int = 25,
+    max_iter: int = 60,
     tol: float = 1e-10,
 ) -> OrbitFloquet:
     """Periodic orbits by Newton shooting, vectorised over a grid, and their multipliers.
