@@ -234,3 +234,73 @@ def test_estimate_with_time_in_the_wrong_unit_is_an_error_not_nan(
     out = tmp_path / "est.csv"
     _fails(capsys, ["estimate", str(data), "--out", str(out)], needle, "in seconds")
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ sweep
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append(int(stat.parent.name))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_sweep_workers_exit_when_the_coordinator_is_killed(tmp_path) -> None:
+    """Before: after `kill -9` of `drillctl sweep` its worker processes stayed alive
+    forever (blocked on the task queue, ~110 MB each), one set per interrupted run."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    (tmp_path / "slow_runner.py").write_text(
+        "import time\n\ndef run(spec):\n    time.sleep(60)\n    return {'metrics': {}}\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    argv = [sys.executable, "-c", "import sys; from drillctl.cli import main; sys.exit(main())"]
+    argv += ["sweep", "--axis", "w0=5,6", "--t-end", "1"]
+    argv += ["--runner", "slow_runner:run", "--workers", "2", "--no-progress"]
+    argv += ["--out", str(tmp_path / "s.zarr")]
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 30
+        while len(workers) < 2 and time.monotonic() < deadline:
+            time.sleep(0.2)
+            workers = _children(proc.pid)
+        assert len(workers) >= 2, "the sweep did not start its workers"
+        time.sleep(0.5)  # the workers are inside the runner now
+        proc.kill()
+        proc.wait()
+        deadline = time.monotonic() + 10
+        alive = workers
+        while alive and time.monotonic() < deadline:
+            time.sleep(0.2)
+            alive = [w for w in workers if Path(f"/proc/{w}").exists() and _running(w)]
+        assert not alive, f"workers {alive} outlived their coordinator"
+    finally:
+        for w in workers:
+            try:
+                os.kill(w, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def _running(pid: int) -> bool:
+    """A process that exists and is not a zombie."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"

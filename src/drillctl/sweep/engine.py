@@ -261,6 +261,25 @@ class _Sink:
             self.bar.close()
 
 
+def _exit_with_coordinator() -> None:
+    """Worker initializer: exit when the coordinator dies.
+
+    A coordinator killed without cleanup (``kill -9``, a lost terminal) leaves its workers
+    blocked on the task queue forever, since each forked worker holds the queue's write end
+    itself; a daemon thread notices the re-parenting and ends the worker.
+    """
+    import threading
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="drillctl-parent-watch", daemon=True).start()
+
+
 def _run_local(runner: Runner, batches: Iterator[list], sink: _Sink, workers: int) -> None:
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
@@ -274,7 +293,9 @@ def _run_local(runner: Runner, batches: Iterator[list], sink: _Sink, workers: in
     suspects: list[tuple[str, dict[str, Any]]] = []
     deaths: dict[str, int] = {}
     died = f"its worker process died {MAX_ATTEMPTS} times (crash or out of memory)"
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    pool = ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_exit_with_coordinator
+    )
     in_flight: dict[Any, list] = {}
     unsent: list[list] = []  # batches refused by a pool that had just broken
     exhausted = False
@@ -328,7 +349,9 @@ def _run_local(runner: Runner, batches: Iterator[list], sink: _Sink, workers: in
                     suspects.extend(batch)
                 in_flight.clear()
                 pool.shutdown(wait=False, cancel_futures=True)
-                pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+                pool = ProcessPoolExecutor(
+                    max_workers=workers, mp_context=ctx, initializer=_exit_with_coordinator
+                )
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
