@@ -304,3 +304,17 @@ def _running(pid: int) -> bool:
     except OSError:
         return False
     return state != "Z"
+
+
+def test_simulate_run_that_stops_early_exits_nonzero(capsys, tmp_path) -> None:
+    """Before: a run stopped by max_steps printed its (partial) metrics and exited 0, so
+    `drillctl simulate ... && next-step` went on with a 0.1-s run as if it were 5 s."""
+    import json
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text("[simulation]\nmax_steps = 10\n")
+    code = main(["simulate", "--t-end", "5", "--config", str(cfg), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert json.loads(out)["status"] == "MAX_STEPS"
+    assert "MAX_STEPS" in err and "max_steps" in err

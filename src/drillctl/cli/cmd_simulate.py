@@ -1,4 +1,8 @@
-"""``drillctl simulate``: one run of the drillstring with impacts, to a file, a plot or JSON."""
+"""``drillctl simulate``: one run of the drillstring with impacts, to a file, a plot or JSON.
+
+Exit status 0 when the run reached t_end, 1 when it stopped early (the outputs hold the
+partial run and stderr says why), 2 for bad input.
+"""
 
 from __future__ import annotations
 
@@ -127,5 +131,7 @@ def run(args: argparse.Namespace) -> int:
         ):
             print(f"{key:<22} {summary[key]}")
     if not result.status.success:
+        # the outputs hold the partial run; the exit status says it is one
         print(f"drillctl simulate: warning: {result.status}", file=sys.stderr)
+        return 1
     return 0
