@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
@@ -225,3 +227,20 @@ def test_measurement_vector_of_the_wrong_length_is_a_data_error() -> None:
     mpc = MPCController(PARAMS, DRIVE)
     with pytest.raises(DataError, match="measurements"):
         mpc.step(0.0, np.array([1.0, 9.0, 9.0]), 9.0)
+
+
+def test_a_copy_continues_exactly_like_the_original() -> None:
+    """Pickling and deep copies (sweep workers, user code) keep the estimate, the warm
+    start and the last command, and give the copy its own solver buffers: stepping
+    one copy does not change what another computes."""
+    rng = np.random.default_rng(3)
+    ys = [_y(rng.normal([2.0, 9.0, 9.0], [1.0, 2.0, 3.0])) for _ in range(20)]
+    mpc = MPCController(PARAMS, DRIVE, MPCOptions(horizon=10))
+    for k in range(10):
+        mpc.step(0.01 * k, ys[k], 9.0)
+    twin = pickle.loads(pickle.dumps(mpc))
+    other = copy.deepcopy(mpc)
+    other.step(0.1, 0.5 * ys[0], 3.0)
+    for k in range(10, 20):
+        assert twin.step(0.01 * k, ys[k], 9.0) == mpc.step(0.01 * k, ys[k], 9.0)
+    assert twin.stats.status == mpc.stats.status

@@ -312,12 +312,7 @@ class MPCController:
         # rate bounds of moves 1..N−1 are constant; move 0's follow the last command
         self._qp_in["lba"][:] = -self.du_max
         self._qp_in["uba"][:] = self.du_max
-        self._qp, self._qp_eval = S.buffer()
-        for i, name in enumerate(S.name_in()):
-            if self._qp_in[name].size:  # q, p (semidefinite cones) are empty
-                self._qp.set_arg(i, self._qp_in[name].data)
-        for i, name in enumerate(S.name_out()):
-            self._qp.set_res(i, self._qp_out[name].data)
+        self._attach_qp_buffer()
         # per-sample work arrays of the estimator and targets
         self._zp = np.empty(4)
         self._zu = np.empty(4)
@@ -326,6 +321,27 @@ class MPCController:
         self._s = np.empty(4)
         self._s_d = np.empty(4)
         self._dx0 = np.empty(3)
+
+    def _attach_qp_buffer(self) -> None:
+        """A FunctionBuffer of the solver evaluating on ``_qp_in`` / ``_qp_out``."""
+        S = self._solver
+        self._qp, self._qp_eval = S.buffer()
+        for i, name in enumerate(S.name_in()):
+            if self._qp_in[name].size:  # q, p (semidefinite cones) are empty
+                self._qp.set_arg(i, self._qp_in[name].data)
+        for i, name in enumerate(S.name_out()):
+            self._qp.set_res(i, self._qp_out[name].data)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The buffer holds raw pointers into this object's arrays: not picklable, and a
+        # copy must evaluate on its own arrays.  The casadi Function itself pickles.
+        state = self.__dict__.copy()
+        del state["_qp"], state["_qp_eval"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._attach_qp_buffer()
 
     # ------------------------------------------------------------------ protocol
     def reset(self) -> None:
