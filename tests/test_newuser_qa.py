@@ -318,3 +318,22 @@ def test_simulate_run_that_stops_early_exits_nonzero(capsys, tmp_path) -> None:
     assert code == 1
     assert json.loads(out)["status"] == "MAX_STEPS"
     assert "MAX_STEPS" in err and "max_steps" in err
+
+
+def test_simulate_takes_an_explicit_initial_state(capsys) -> None:
+    """Before: `--ic` took only rest/steady although Scenario takes an explicit state; the
+    explicit state must reproduce the named one it spells out (steady, printed inertia)."""
+    import json
+
+    from drillctl.parameters import DrillstringParameters
+
+    lp = DrillstringParameters().lumped()
+    steady = [0.05 * lp.b_c, 0.0, 0.0, 0.0, -lp.T0 / lp.k_T, 9.0, 0.0, 9.0]
+    runs = {}
+    for ic in ("steady", ",".join(repr(v) for v in steady)):
+        assert main(["simulate", "--t-end", "3", "--ic", ic, "--json"]) == 0
+        runs[ic] = json.loads(capsys.readouterr().out)
+    a, b = runs.values()
+    assert a["r_max"] == b["r_max"] and a["bit_speed_mean"] == b["bit_speed_mean"]
+    _fails(capsys, ["simulate", "--ic", "1,2,3"], "--ic", "8 numbers")
+    _fails(capsys, ["simulate", "--ic", "rst"], "--ic", "rest")

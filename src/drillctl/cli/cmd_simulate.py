@@ -21,7 +21,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--wr", type=float, default=0.0, help="speed fluctuation frequency ωr, rad/s")
     p.add_argument("--t-end", type=float, default=100.0, help="end time, s (default 100)")
     p.add_argument(
-        "--ic", choices=("rest", "steady"), default="rest", help="initial condition (default rest)"
+        "--ic",
+        type=_initial,
+        default="rest",
+        metavar="{rest,steady,STATE}",
+        help="initial condition (default rest), or the 8 numbers of a state "
+        "x,y,vx,vy,phi,phidot,phi_d,omega_d (m, m/s, rad, rad/s; write --ic=-0.01,... "
+        "when the first is negative)",
     )
     p.add_argument(
         "--no-torsion", action="store_true", help="the bit turns with the table (φ = φ_rot)"
@@ -34,6 +40,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", metavar="FILE", help="write the run: .nc (NetCDF) or .csv")
     p.add_argument("--plot", metavar="FILE", help="write time histories and the orbit (.png, .pdf)")
     p.add_argument("--json", action="store_true", help="print one JSON object of metrics")
+
+
+def _initial(text: str) -> str | tuple[float, ...]:
+    if text in ("rest", "steady"):
+        return text
+    try:
+        state = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        state = ()
+    if len(state) != 8:
+        raise argparse.ArgumentTypeError(
+            f"expected rest, steady or 8 numbers x,y,vx,vy,phi,phidot,phi_d,omega_d; found {text!r}"
+        )
+    return state
 
 
 def _clean(v: object) -> object:
