@@ -361,18 +361,17 @@ def torsional_orbit_chart(
 ) -> OrbitFloquet:
     """Torsional Floquet analysis about the periodic orbit over the grid (ω0, T_f).
 
-    Vectorised Newton shooting (:func:`~.torsional.torsional_orbit_floquet`) in two
-    stages:
+    Vectorised Newton (Levenberg–Marquardt) shooting
+    (:func:`~.torsional.torsional_orbit_floquet`) in two stages:
 
     1. every cell from the first-harmonic start, ω0 in about 20 slices (``progress``
        follows these);
-    2. the cells that failed, by homotopy in T_f (T_f/4, T_f/2, 3T_f/4, T_f, each
-       stage starting from the last);
-    3. continuation: each cell still without an orbit restarts from the orbits of its
+    2. continuation: each cell still without an orbit restarts from the orbits of its
        converged neighbours along both axes (all such cells at once), repeated while
-       new cells converge.  This reaches the large-ripple cells below the first
-       torsional tongue's upper edge that Newton does not reach from the first harmonic
-       (for Table 1, ω0 < 2.1 rad/s at T_f = 4 kN·m).
+       new cells converge.  This reaches large-ripple cells that Newton does not
+       reach from the first harmonic (Table 1, T_f = 4 kN·m: ω0 ≲ 1.95 rad/s), as long
+       as neighbouring orbits are close: a speed step of 0.05 rad/s continues there,
+       0.1 rad/s often does not.
 
     Returns an :class:`~.torsional.OrbitFloquet` of shape (len(w0), len(tob_amplitude)),
     NaN where no orbit was found (deep in the stick–slip range).  Where several periodic
@@ -411,19 +410,7 @@ def torsional_orbit_chart(
         store(rows, cols, torsional_orbit_floquet(lp, W[rows, cols], TF[rows, cols]))
         if progress is not None:
             progress(min(start + chunk, w.size), w.size)
-    # 2. homotopy in T_f for the cells that failed: from the first harmonic at T_f/4
-    #    through T_f/2, 3T_f/4 to T_f, each stage from the last (all such cells at once)
-    rows, cols = np.nonzero(~conv & (TF > 0))
-    if rows.size:
-        guess = None
-        for frac in (0.25, 0.5, 0.75, 1.0):
-            r = torsional_orbit_floquet(
-                lp, W[rows, cols], frac * TF[rows, cols], guess=guess, max_iter=30
-            )
-            guess = (r.psi0, r.psidot0)
-            iters[rows, cols] += r.iterations if frac < 1.0 else 0
-        store(rows, cols, r)
-    # 3. continuation from converged neighbours (neighbours in grid order of each axis)
+    # 2. continuation from converged neighbours (neighbours in grid order of each axis)
     wi = np.argsort(w, kind="stable")
     ti = np.argsort(tf, kind="stable")
     rank_w = np.empty_like(wi)
