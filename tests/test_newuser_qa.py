@@ -337,3 +337,26 @@ def test_simulate_takes_an_explicit_initial_state(capsys) -> None:
     assert a["r_max"] == b["r_max"] and a["bit_speed_mean"] == b["bit_speed_mean"]
     _fails(capsys, ["simulate", "--ic", "1,2,3"], "--ic", "8 numbers")
     _fails(capsys, ["simulate", "--ic", "rst"], "--ic", "rest")
+
+
+def test_parameters_take_numpy_scalars_and_store_python_numbers() -> None:
+    """Before: DrillstringParameters(eccentricity=np.float32(0.01)) was refused with
+    'expected a real number', and bit_factor=np.int64(3) with 'expected a whole number'
+    (values read from numpy arrays or an xarray sweep)."""
+    import json
+
+    from drillctl.parameters import DrillstringParameters, DriveParameters
+
+    p = DrillstringParameters(
+        eccentricity=np.float32(0.01), bit_factor=np.int64(3), poisson_ratio=np.float32(0.3)
+    )
+    assert type(p.eccentricity) is float and p.eccentricity == pytest.approx(0.01)
+    assert type(p.bit_factor) is int and p.bit_factor == 3
+    json.dumps(p.to_dict())
+    assert (
+        p.lumped()
+        == DrillstringParameters(
+            eccentricity=float(np.float32(0.01)), poisson_ratio=float(np.float32(0.3))
+        ).lumped()
+    )
+    assert DriveParameters(inertia=np.int64(2900)).inertia == 2900.0

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -52,20 +53,25 @@ def _unit_suffix(obj: object, name: str) -> str:
     return "" if unit in ("", "1") else f" {unit}"
 
 
+def _real_field(obj: object, name: str) -> float:
+    """The field ``name`` as a Python float (numpy scalars included), refusing non-numbers."""
+    value = getattr(obj, name)
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        raise bad_value(name, value, "a real number")
+    object.__setattr__(obj, name, float(value))
+    return float(value)
+
+
 def _positive(obj: object, *names: str) -> None:
     for name in names:
-        value = getattr(obj, name)
-        if not isinstance(value, int | float) or isinstance(value, bool):
-            raise bad_value(name, value, "a real number")
+        value = _real_field(obj, name)
         if not math.isfinite(value) or value <= 0.0:
             raise bad_value(name, value, f"a finite value > 0{_unit_suffix(obj, name)}")
 
 
 def _nonnegative(obj: object, *names: str) -> None:
     for name in names:
-        value = getattr(obj, name)
-        if not isinstance(value, int | float) or isinstance(value, bool):
-            raise bad_value(name, value, "a real number")
+        value = _real_field(obj, name)
         if not math.isfinite(value) or value < 0.0:
             raise bad_value(name, value, f"a finite value >= 0{_unit_suffix(obj, name)}")
 
@@ -226,8 +232,9 @@ class DrillstringParameters:
         )
         for name in ("poisson_ratio", "wall_poisson_ratio"):
             nu = getattr(self, name)
-            if not isinstance(nu, int | float) or not -1.0 < nu < 0.5:
+            if not isinstance(nu, numbers.Real) or not -1.0 < nu < 0.5:
                 raise bad_value(name, nu, "a Poisson ratio in (-1, 0.5)")
+            object.__setattr__(self, name, float(nu))
         if self.collar_inner_diameter >= self.collar_outer_diameter:
             raise bad_value(
                 "collar_inner_diameter",
@@ -254,13 +261,14 @@ class DrillstringParameters:
                 f"< radial clearance (d_h - d_o)/2 = {clearance:.6g} m",
             )
         if (
-            not isinstance(self.bit_factor, int)
+            not isinstance(self.bit_factor, numbers.Integral)
             or isinstance(self.bit_factor, bool)
             or self.bit_factor < 1
         ):
             raise bad_value(
                 "bit_factor", self.bit_factor, "a whole number >= 1 (3 for tricone bits)"
             )
+        object.__setattr__(self, "bit_factor", int(self.bit_factor))
         if self.inertia_convention not in INERTIA_CONVENTIONS:
             raise bad_value(
                 "inertia_convention", self.inertia_convention, f"one of {INERTIA_CONVENTIONS}"
