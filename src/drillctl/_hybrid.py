@@ -206,6 +206,28 @@ def _dense_r2(s, y_old, F):  # pragma: no cover - compiled
     return x * x + y * y
 
 
+_ZERO8 = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@njit(**_JIT)
+def _axpy(acc, a, K, j):  # pragma: no cover - compiled
+    """acc + a K[j] on an 8-tuple accumulator (stays in registers; an array
+    accumulator is stored and reloaded for every term because it may alias K)."""
+    return (
+        acc[0] + a * K[j, 0], acc[1] + a * K[j, 1], acc[2] + a * K[j, 2], acc[3] + a * K[j, 3],
+        acc[4] + a * K[j, 4], acc[5] + a * K[j, 5], acc[6] + a * K[j, 6], acc[7] + a * K[j, 7],
+    )  # fmt: skip
+
+
+@njit(**_JIT)
+def _y_plus(y, h, acc):  # pragma: no cover - compiled
+    """y + h acc as a tuple (y an array (8,), acc an 8-tuple)."""
+    return (
+        y[0] + h * acc[0], y[1] + h * acc[1], y[2] + h * acc[2], y[3] + h * acc[3],
+        y[4] + h * acc[4], y[5] + h * acc[5], y[6] + h * acc[6], y[7] + h * acc[7],
+    )  # fmt: skip
+
+
 @njit(**_JIT)
 def _contact_g(which, t, y, p, u, mode, sigma):  # pragma: no cover - compiled
     """Contact-mode event functions of the state tuple ``y``; an event is a crossing
@@ -551,8 +573,6 @@ def advance(
     ytmp = np.empty(NX)
     dy = np.empty(NX)
     before = np.empty(NX)
-    a5v = np.empty(NX)
-    a3v = np.empty(NX)
     gsub = np.empty((2, N_SUB + 1))
     u = ws[WS_U]
     max_steps = opt[O_MAX_STEPS]
@@ -595,42 +615,35 @@ def advance(
             break
         # ---- one DOP853 step
         # Stage st: K[st] = f(t + C[st] h, y + h Σ_j A[st, j] K[j]); stage 12 (C = 1,
-        # A[12] = B) is the 8th-order solution.  Sums with the stage index outside and
-        # the state index inside (contiguous rows of K), zero coefficients skipped,
-        # terms in the textbook order.  Written out here and for the dense stages below
-        # rather than in a helper: a numba-inlined helper taking arrays adds reference-
-        # count pairs per call, an ordinary one per step, both dearer than a stage.
+        # A[12] = B) is the 8th-order solution.  Sums in an 8-tuple accumulator (kept in
+        # registers), zero coefficients skipped, terms in the textbook order.  Written
+        # out here and for the dense stages below rather than in a helper: a
+        # numba-inlined helper taking arrays adds reference-count pairs per call, an
+        # ordinary one per step, both dearer than a stage.
         for i in range(NX):
             K[0, i] = f[i]
         for st in range(1, N_STAGES + 1):
-            for i in range(NX):
-                ytmp[i] = 0.0
+            acc = _ZERO8
             for j in range(st):
                 a = A[st, j]
                 if a != 0.0:
-                    for i in range(NX):
-                        ytmp[i] += a * K[j, i]
-            for i in range(NX):
-                ytmp[i] = y[i] + h * ytmp[i]
-            d = _f(t + C[st] * h, state_tuple(ytmp), p, u, mode, sigma)
+                    acc = _axpy(acc, a, K, j)
+            ys = _y_plus(y, h, acc)
+            d = _f(t + C[st] * h, ys, p, u, mode, sigma)
             for i in range(NX):
                 K[st, i] = d[i]
         for i in range(NX):
-            y_new[i] = ytmp[i]
+            y_new[i] = ys[i]
         wi[WI_NFEV] += N_STAGES
         # ---- error norm (scipy's DOP853 estimate)
         e5 = 0.0
         e3 = 0.0
         finite = True
-        for i in range(NX):
-            a5v[i] = 0.0
-            a3v[i] = 0.0
+        a5v = _ZERO8
+        a3v = _ZERO8
         for j in range(N_STAGES + 1):
-            c5 = E5[j]
-            c3 = E3[j]
-            for i in range(NX):
-                a5v[i] += c5 * K[j, i]
-                a3v[i] += c3 * K[j, i]
+            a5v = _axpy(a5v, E5[j], K, j)
+            a3v = _axpy(a3v, E3[j], K, j)
         for i in range(NX):
             sc = atol[i] + rtolv[i] * max(abs(y[i]), abs(y_new[i]))
             a5 = a5v[i] / sc
@@ -677,16 +690,12 @@ def advance(
         if not quiet:
             # ---- dense output: three extra stages
             for st in range(N_STAGES + 1, N_EXT):
-                for i in range(NX):
-                    ytmp[i] = 0.0
+                acc = _ZERO8
                 for j in range(st):
                     a = A[st, j]
                     if a != 0.0:
-                        for i in range(NX):
-                            ytmp[i] += a * K[j, i]
-                for i in range(NX):
-                    ytmp[i] = y[i] + h * ytmp[i]
-                d = _f(t + C[st] * h, state_tuple(ytmp), p, u, mode, sigma)
+                        acc = _axpy(acc, a, K, j)
+                d = _f(t + C[st] * h, _y_plus(y, h, acc), p, u, mode, sigma)
                 for i in range(NX):
                     K[st, i] = d[i]
             wi[WI_NFEV] += N_EXT - N_STAGES - 1
