@@ -360,3 +360,28 @@ def test_parameters_take_numpy_scalars_and_store_python_numbers() -> None:
         ).lumped()
     )
     assert DriveParameters(inertia=np.int64(2900)).inertia == 2900.0
+
+
+@pytest.fixture(scope="module")
+def small_store(tmp_path_factory) -> Path:
+    store = tmp_path_factory.mktemp("sweep") / "s.zarr"
+    argv = ["sweep", "--axis", "w0=8,9", "--t-end", "2", "--workers", "1", "--no-progress"]
+    assert main([*argv, "--out", str(store)]) == 0
+    return store
+
+
+@pytest.mark.parametrize("metric", ["message", "status", "nosuch"])
+def test_report_names_the_metrics_it_can_map(capsys, tmp_path, small_store, metric) -> None:
+    """Before: --metrics message (a text column of the store) raised numpy's TypeError
+    from isfinite; an unknown name said 'see MAP_METRICS', a constant the user of the CLI
+    cannot see."""
+    capsys.readouterr()
+    line = _fails(
+        capsys,
+        ["report", str(small_store), "-o", str(tmp_path / "r.html"), "--metrics", metric],
+        metric,
+        "ssi",
+        "stick_fraction",
+    )
+    assert "MAP_METRICS" not in line
+    assert not (tmp_path / "r.html").exists()

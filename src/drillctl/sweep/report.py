@@ -344,9 +344,14 @@ def write_report(
     pdf_path = Path(pdf_path) if pdf_path is not None else html_path.with_suffix(".pdf")
     n_axes = sum(1 for d in ds.dims if d != "controller")
     if metrics is not None:
-        unknown = sorted(set(metrics) - set(ds.data_vars))
+        # text columns (status, message, case_id) have no colour scale
+        numeric = sorted(str(k) for k, v in ds.data_vars.items() if v.dtype.kind in "fiu")
+        unknown = [m for m in metrics if m not in numeric]
         if unknown:
-            raise DataError(f"no metric {', '.join(unknown)} in the store; see MAP_METRICS")
+            raise DataError(
+                f"metrics = {', '.join(unknown)}: expected metrics of the store: "
+                f"{', '.join(numeric)}"
+            )
     figures = all_maps(ds, metrics=metrics) if n_axes >= 1 else []
     for path in (html_path, pdf_path):
         try:
