@@ -835,7 +835,8 @@ def _torsion_overlays(ds: xr.Dataset, axes, w0: np.ndarray, tf_k: np.ndarray) ->
                     label="no periodic orbit: uniform rotation",
                 )
             )
-        axes[-1].legend(handles=handles, loc="upper right", fontsize="small")
+        axes[0].figure.legend(handles=handles, loc="outside lower center", ncols=len(handles),
+                              fontsize="small", frameon=False)  # fmt: skip
 
 
 def _rpm(w):
