@@ -385,3 +385,21 @@ def test_report_names_the_metrics_it_can_map(capsys, tmp_path, small_store, metr
     )
     assert "MAP_METRICS" not in line
     assert not (tmp_path / "r.html").exists()
+
+
+def test_an_interrupted_report_leaves_no_partial_pdf(tmp_path, small_store, monkeypatch) -> None:
+    """Before: the PDF was written page by page under its final name, so Ctrl-C while the
+    maps were drawn left a truncated REPORT.pdf (and an older report's HTML beside it)."""
+    from drillctl.sweep import report
+
+    calls = []
+
+    def interrupted(fig):
+        calls.append(fig)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report, "_png", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        report.write_report(small_store, tmp_path / "r.html")
+    assert calls, "the report did not reach the figures"
+    assert list(tmp_path.iterdir()) == []

@@ -360,19 +360,27 @@ def write_report(
             raise ConfigError(
                 f"cannot write {str(path)!r}: its folder cannot be made ({exc.strerror})"
             ) from None
+    from ..results import write_atomically
+
     blocks = []
-    with PdfPages(
-        pdf_path, metadata={"Title": f"drillctl sweep {ds.attrs.get('title', '')}"}
-    ) as pdf:
-        if not figures:
-            pdf.savefig(_point_figure(ds, metrics))
-        for name, fig in figures:
-            pdf.savefig(fig)
-            caption = html.escape(fig.get_suptitle() or name)
-            blocks.append(
-                f'<figure id="{html.escape(name)}"><img alt="{caption}" '
-                f'src="data:image/png;base64,{_png(fig)}"><figcaption>{caption}</figcaption></figure>'
-            )
+
+    def write_pdf(tmp: Path) -> None:
+        with PdfPages(
+            tmp, metadata={"Title": f"drillctl sweep {ds.attrs.get('title', '')}"}
+        ) as pdf:
+            if not figures:
+                pdf.savefig(_point_figure(ds, metrics))
+            for name, fig in figures:
+                pdf.savefig(fig)
+                caption = html.escape(fig.get_suptitle() or name)
+                blocks.append(
+                    f'<figure id="{html.escape(name)}"><img alt="{caption}" '
+                    f'src="data:image/png;base64,{_png(fig)}"><figcaption>{caption}'
+                    "</figcaption></figure>"
+                )
+
+    # the PDF goes in place only when complete (a Ctrl-C while drawing leaves no part)
+    write_atomically(pdf_path, write_pdf)
     h_header, h_rows, sentence = headline(ds)
     b_header, b_rows = best_settings(ds)
     f_header, f_rows, n_fail = _failures(ds)
@@ -434,5 +442,6 @@ def write_report(
         _table(["package", "version"], sorted(versions.items()), left=2),
         "</body></html>",
     ]
-    html_path.write_text("\n".join(p for p in parts if p), encoding="utf-8")
+    text = "\n".join(p for p in parts if p)
+    write_atomically(html_path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
     return html_path, pdf_path
