@@ -251,3 +251,19 @@ def test_netcdf_round_trip_cli_and_errors(tmp_path, capsys):
         main(["stability-chart", "--kind", "bit", "--torsion-linearization", "hill",
               "--out", str(nc)])  # fmt: skip
     assert "--torsion-linearization" in capsys.readouterr().err
+
+
+def test_classify_monodromy_from_the_trace_matches_hill_floquet():
+    # the orbit chart classifies its monodromies from tr Φ and the Liouville determinant;
+    # on Hill equations that must reproduce hill_floquet (Magnus) from a DOP853 monodromy
+    from drillctl.linear import floquet, hill_matrix
+    from drillctl.linear.floquet import classify_monodromy
+
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        p0, p1, c, om = rng.uniform(0.2, 2.0), rng.uniform(0.0, 1.5), rng.uniform(0, 0.2), 1.0
+        fl = floquet(hill_matrix(p0, p1, c, om), 2 * np.pi / om)
+        got = classify_monodromy(np.trace(fl.monodromy), c, 2 * np.pi / om)
+        ref = hill_floquet(p0, p1, c, om)
+        assert float(got.index) == pytest.approx(float(ref.index), abs=1e-6)
+        assert float(got.max_multiplier) == pytest.approx(fl.max_multiplier, rel=1e-7)

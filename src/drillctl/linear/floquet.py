@@ -330,7 +330,9 @@ def _classify(
     )
 
 
-def classify_monodromy(trace: np.ndarray, damping: np.ndarray, period: np.ndarray) -> HillFloquet:
+def classify_monodromy(
+    trace: np.ndarray | float, damping: np.ndarray | float, period: np.ndarray | float
+) -> HillFloquet:
     """Floquet classification of 2×2 monodromies with det Φ = e^{−c T} (Liouville).
 
     For any second-order equation ẍ + c ẋ + p(t) x = 0 with T-periodic p (the Hill

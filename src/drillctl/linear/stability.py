@@ -590,7 +590,7 @@ def eps_chart(
 def _check_linearization(value: object) -> TorsionLinearization:
     if value not in ("orbit", "uniform"):
         raise bad_value("torsion_linearization", value, "'orbit' or 'uniform'")
-    return value  # type: ignore[return-value]
+    return value
 
 
 def bit_excitation_chart(
@@ -809,7 +809,7 @@ def _torsion_overlays(ds: xr.Dataset, axes, w0: np.ndarray, tf_k: np.ndarray) ->
         [(we[i], te[j]), (we[i + 1], te[j]), (we[i + 1], te[j + 1]), (we[i], te[j + 1])]
         for i, j in zip(ii, jj, strict=True)
     ]
-    handles = []
+    handles: list[Line2D | Patch] = []
     for ax in axes:
         if boxes and ordered:
             ax.add_collection(
