@@ -706,15 +706,13 @@ def advance(
                 Fd[2, i] = 2.0 * dlt - h * (K[N_STAGES, i] + K[0, i])
                 y_old[i] = y[i]
             for m in range(4):
-                for i in range(NX):
-                    Fd[3 + m, i] = 0.0
+                acc = _ZERO8
                 for j in range(N_EXT):
                     dm = D[m, j]
                     if dm != 0.0:
-                        for i in range(NX):
-                            Fd[3 + m, i] += dm * K[j, i]
+                        acc = _axpy(acc, dm, K, j)
                 for i in range(NX):
-                    Fd[3 + m, i] *= h
+                    Fd[3 + m, i] = acc[i] * h
             # ---- events on the interpolant
             if mode == FREE:
                 if far:
