@@ -403,3 +403,11 @@ def test_an_interrupted_report_leaves_no_partial_pdf(tmp_path, small_store, monk
         report.write_report(small_store, tmp_path / "r.html")
     assert calls, "the report did not reach the figures"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_sweep_into_a_path_under_a_file_is_a_one_line_error(capsys, tmp_path) -> None:
+    """Before: NotADirectoryError traceback from mkdir of the journal."""
+    (tmp_path / "afile").write_text("x")
+    out = tmp_path / "afile" / "s.zarr"
+    argv = ["sweep", "--axis", "w0=8,9", "--t-end", "1", "--no-progress", "--out", str(out)]
+    _fails(capsys, argv, "--out", "afile")

@@ -496,8 +496,14 @@ def run_sweep(
     _check_gain_axes(study)
     # Connect before touching the store, so that a wrong address leaves nothing behind.
     client = _connect(scheduler) if scheduler is not None else None
-    journal = Journal(journal_path(out)).create()
-    journal.write_study(study)
+    try:
+        journal = Journal(journal_path(out)).create()
+        journal.write_study(study)
+    except OSError as exc:
+        raise ConfigError(
+            f"--out {str(out)!r}: cannot create its journal {str(journal_path(out))!r} "
+            f"({exc.strerror or exc}); expected a store path in a writable directory"
+        ) from None
     done = journal.done_ids()
     n_cases = 0
     n_todo = 0
