@@ -411,3 +411,31 @@ def test_sweep_into_a_path_under_a_file_is_a_one_line_error(capsys, tmp_path) ->
     out = tmp_path / "afile" / "s.zarr"
     argv = ["sweep", "--axis", "w0=8,9", "--t-end", "1", "--no-progress", "--out", str(out)]
     _fails(capsys, argv, "--out", "afile")
+
+
+def test_estimate_output_is_not_left_half_written(tmp_path, monkeypatch) -> None:
+    """Before: write_estimate_csv wrote the CSV in place: a failure midway (full disk,
+    Ctrl-C) left a truncated estimate under the final name."""
+    from drillctl.observers import (
+        CsvFormat,
+        estimate_bit_speed,
+        read_surface_csv,
+        write_estimate_csv,
+    )
+    from drillctl.parameters import DrillstringParameters
+
+    record = read_surface_csv(EXAMPLE, CsvFormat())
+    res = estimate_bit_speed(record, DrillstringParameters().lumped())
+    target = tmp_path / "est.csv"
+    target.write_text("previous estimate")
+
+    def broken(path, *args, **kwargs):
+        with open(path, "w") as fh:
+            fh.write("time,bit")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(np, "savetxt", broken)
+    with pytest.raises(DataError, match="No space"):
+        write_estimate_csv(target, res)
+    assert target.read_text() == "previous estimate"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["est.csv"]

@@ -48,7 +48,8 @@ def write_atomically(path: str | Path, write: Callable[[Path], object]) -> Path:
         write(tmp)
         os.replace(tmp, path)
     except OSError as exc:
-        raise DataError(f"cannot write {str(path)!r}: {exc}") from None
+        # strerror: the message without the temporary file's name
+        raise DataError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
     finally:
         tmp.unlink(missing_ok=True)
     return path

@@ -390,23 +390,25 @@ def write_estimate_csv(path: str | Path, result: EstimateResult) -> Path:
     """Write ``time, bit_speed, bit_speed_std`` (s, rad/s, rad/s) and a ``.json`` sidecar
     with the metadata (drillctl version, observer options, source, repairs)."""
     from .. import __version__
+    from ..results import write_atomically
 
     p = Path(path)
     table = np.column_stack([result.time, result.bit_speed, result.bit_speed_std])
-    try:
-        np.savetxt(
-            p, table, delimiter=",", header="time,bit_speed,bit_speed_std", comments="", fmt="%.10g"
-        )
-        meta = {
-            "drillctl": __version__,
-            "units": {"time": "s", "bit_speed": "rad/s", "bit_speed_std": "rad/s"},
-        }
-        meta.update(result.metadata)
-        Path(str(p) + ".json").write_text(
-            json.dumps(meta, indent=2, default=str) + "\n", encoding="utf-8"
-        )
-    except OSError as exc:
-        raise DataError(f"cannot write {str(p)!r}: {exc}") from None
+    meta = {
+        "drillctl": __version__,
+        "units": {"time": "s", "bit_speed": "rad/s", "bit_speed_std": "rad/s"},
+    }
+    meta.update(result.metadata)
+    # each file goes in place only when complete (DataError on OSError)
+    write_atomically(
+        p,
+        lambda tmp: np.savetxt(
+            tmp, table, delimiter=",", header="time,bit_speed,bit_speed_std", comments="",
+            fmt="%.10g",
+        ),
+    )  # fmt: skip
+    text = json.dumps(meta, indent=2, default=str) + "\n"
+    write_atomically(str(p) + ".json", lambda tmp: tmp.write_text(text, encoding="utf-8"))
     return p
 
 
