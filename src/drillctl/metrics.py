@@ -22,6 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .errors import DataError, bad_value
+
 if TYPE_CHECKING:  # pragma: no cover
     from .results import SimulationResult
 
@@ -62,12 +64,25 @@ def time_mean(t: np.ndarray, v: np.ndarray) -> float:
 
 def _window(t: np.ndarray, window: float) -> np.ndarray:
     """Boolean mask of the last ``window`` fraction of the run."""
+    if not 0.0 < window <= 1.0:  # also refuses NaN
+        raise bad_value("window", window, "a fraction of the run in (0, 1]")
     t0 = t[-1] - window * (t[-1] - t[0])
     return t >= t0
 
 
+def _series(t: np.ndarray, v: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
+    t, v = np.asarray(t, dtype=float), np.asarray(v, dtype=float)
+    if t.ndim != 1 or t.size < 1:
+        raise DataError(f"time: expected a series of shape (n_time,) with n_time >= 1, "
+                        f"found shape {t.shape}")  # fmt: skip
+    if v.shape != t.shape:
+        raise DataError(f"{name}: expected the shape of time {t.shape}, found {v.shape}")
+    return t, v
+
+
 def ssi(t: np.ndarray, bit_speed: np.ndarray, window: float = SSI_WINDOW) -> float:
     """Stick–slip severity (max - min) / (2 mean) of the bit speed over the last ``window``."""
+    t, bit_speed = _series(t, bit_speed, "bit_speed")
     m = _window(t, window)
     mean = time_mean(t[m], bit_speed[m])
     # SSI is defined for forward drilling only: NaN when the bit does not turn forward on average
@@ -82,6 +97,7 @@ def stick_fraction(
     t: np.ndarray, bit_speed: np.ndarray, table_speed: float, window: float = 1.0
 ) -> float:
     """Time fraction with φ̇ < STICK_SPEED_FRACTION · ω0 over the last ``window``."""
+    t, bit_speed = _series(t, bit_speed, "bit_speed")
     m = _window(t, window)
     return time_mean(t[m], (bit_speed[m] < STICK_SPEED_FRACTION * table_speed).astype(float))
 
@@ -209,13 +225,17 @@ def window_metrics(
 
     Raises
     ------
-    ValueError
+    ConfigError
         If the window holds fewer than two output samples.
     """
     t = result.time
     m = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
     if np.count_nonzero(m) < 2:
-        raise ValueError(f"metric window [{t0}, {t1}] s holds fewer than two output samples")
+        raise bad_value(
+            "t0, t1",
+            (t0, t1),
+            f"a window t0 < t1 with at least two output samples in the run [{t[0]:g}, {t[-1]:g}] s",
+        )
     tw = t[m]
     w = _weights(tw)
     span = float(np.sum(w))

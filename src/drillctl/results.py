@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .dynamics import STATE_LABELS, STATE_UNITS
-from .errors import DataError
+from .errors import DataError, bad_value
 from .parameters import LumpedParameters
 
 __all__ = [
@@ -205,6 +205,8 @@ class SimulationResult:
     # ------------------------------------------------------------------ derived signals
     def state(self, label: str) -> np.ndarray:
         """One state row by its label (see :data:`drillctl.dynamics.STATE_LABELS`)."""
+        if label not in self.state_labels:
+            raise bad_value("label", label, f"one of {', '.join(self.state_labels)}")
         return self.states[self.state_labels.index(label)]
 
     @property
