@@ -234,7 +234,8 @@ def window_metrics(
         raise bad_value(
             "t0, t1",
             (t0, t1),
-            f"a window t0 < t1 with at least two output samples in the run [{t[0]:g}, {t[-1]:g}] s",
+            f"a window t0 < t1 inside the run [{t[0]:g}, {t[-1]:g}] s",
+            "it holds fewer than two output samples",
         )
     tw = t[m]
     w = _weights(tw)
