@@ -8,6 +8,15 @@ Two time-periodic linearizations about uniform rotation at ω0 (see
   nω0 = 2ω_s/j.  With Table 1, nφ_f = 3 T_f/k_T ≈ 8.5: the modulation is far deeper
   than the mean stiffness, and the first tongue spreads over ω0 ≈ 1.0–2.76 rad/s.
 
+Uniform rotation is not a solution under the bit-torque ripple, and that torsional
+tongue is too wide: about the true periodic rotation φ = ω0 t + ψ(t) it ends at
+2.13 rad/s (Table 1), where the simulator's perturbations stop growing.  The
+(ω0, T_f, F_f) chart therefore linearizes the torsion about that orbit
+(:func:`torsional_orbit_chart`: vectorised shooting with continuation over the grid),
+falling back to uniform rotation per cell where no orbit is found, and says which in
+``torsional_linearization``; :func:`speed_chart` adds the orbit rate with
+``orbit=True``; :func:`tongues` and :func:`critical_speeds` stay about uniform rotation.
+
 About x = 0 the torsional perturbation enters the lateral equations only as a force
 (through the unbalance terms M e0 (φ̇² cos φ + φ̈ sin φ)), and the lateral motion enters
 the torsional equation only through the quadratic drag moment (and the optional

@@ -58,7 +58,6 @@ __all__ = [
     "TorsionalOperatingPoint",
     "TorsionalOrbit",
     "lumped_impedance",
-    "orbit_steps",
     "pipe_impedance",
     "torsional_hill_coefficients",
     "torsional_model",
@@ -626,7 +625,7 @@ def _orbit_flow(lp: LumpedParameters, w0, tf, z0, steps: int):
     return out[0], out[1], tuple(out[2:6]), out[6]
 
 
-def orbit_steps(lp: LumpedParameters, w0, tf, phase_per_step: float = 0.05, min_steps: int = 64):
+def _orbit_steps(lp: LumpedParameters, w0, tf, phase_per_step: float, min_steps: int):
     """RK4 steps per period for :func:`torsional_orbit_floquet`, a power of two per point.
 
     h·max(sqrt((k_T + n T_f)/J), n ω0) ≤ ``phase_per_step`` (rad), at least ``min_steps``.
@@ -655,10 +654,15 @@ def torsional_orbit_floquet(
     solves J ψ̈ + c_v ψ̇ + k_T ψ = −T_f sin n(ω0 t + ψ) (the static twist removed) for a
     T-periodic ψ, T = 2π/(nω0).  One fixed-step RK4 pass integrates the orbit and the
     variational equation J δ̈ + c_v δ̇ + (k_T + n T_f cos n(ω0 t + ψ)) δ = 0 for all
-    unconverged points at once; its monodromy Φ is both the Floquet matrix and the
-    Jacobian of the shooting map (Newton step (Φ − I)⁻¹ (z − z(T)), capped at 0.5 rad
-    in ψ and ψ̇/(nω0)).  Multipliers come from tr Φ with the exact det Φ = e^{−c_v T/J}
-    (:func:`~.floquet.classify_monodromy`).
+    unconverged points at once (compiled with numba on first use); its monodromy Φ is
+    both the Floquet matrix and the Jacobian Φ − I of the shooting residual
+    z(T) − z.  The iteration is Levenberg–Marquardt in (ψ, ψ̇/(nω0)), steps capped at
+    0.5 rad: a full Newton step close to the orbit, a shorter, turned one where the
+    shooting map is strongly nonlinear (unstable orbits, |λ| up to ≈ 5).  Multipliers
+    come from tr Φ with the exact det Φ = e^{−c_v T/J}
+    (:func:`~.floquet.classify_monodromy`).  Points that do not converge (no orbit, or
+    a start outside its basin: continuation from a neighbour helps, see
+    :func:`~.stability.torsional_orbit_chart`) are NaN.
 
     Parameters
     ----------
@@ -672,10 +676,11 @@ def torsional_orbit_floquet(
         Newton starts (rad, rad/s), broadcast to the grid; NaN entries, and the default,
         use the first-harmonic solution.
     phase_per_step, min_steps : float, int
-        Step control of :func:`orbit_steps`; the RK4 error in ln|λ| is O(phase_per_step⁴)
-        (≈ 1e-7 at the default).
+        RK4 steps per period: h·max(sqrt((k_T + nT_f)/J), nω0) ≤ ``phase_per_step``
+        (rad), at least ``min_steps``, rounded up to a power of two (points share
+        passes).  The error in ln|λ|/T is O(phase_per_step⁴): 2e-7 1/s at the default.
     max_iter : int
-        Newton iterations before a point counts as not converged.
+        Iterations (each one period integrated) before a point counts as not converged.
     tol : float
         Convergence: |ψ(T) − ψ(0)| and |ψ̇(T) − ψ̇(0)|/(nω0) below ``tol`` rad.
 
@@ -708,7 +713,7 @@ def torsional_orbit_floquet(
     ripple = np.full(m, np.nan)
     converged = np.zeros(m, bool)
     iterations = np.zeros(m, np.int64)
-    steps = orbit_steps(lp, w0, tf, phase_per_step, min_steps)
+    steps = _orbit_steps(lp, w0, tf, phase_per_step, min_steps)
     # Levenberg–Marquardt in the scaled variables (ψ, ψ̇/(nω0)): a full Newton step
     # (μ → 0) near the orbit; far from it the shooting map is strongly nonlinear
     # (the orbit is unstable, |λ| up to ~5) and a plain Newton step overshoots.
