@@ -491,3 +491,16 @@ def test_result_state_names_the_labels(short_run) -> None:
     """Before: 'tuple.index(x): x not in tuple'."""
     with pytest.raises(ConfigError, match=r"label = 'omega'.*phidot"):
         short_run.state("omega")
+
+
+@pytest.mark.parametrize("name", ["ekf", "ukf"])
+def test_observer_step_with_text_is_a_data_error(name) -> None:
+    """Before: numpy's 'could not convert string to float' ValueError."""
+    from drillctl.observers import make_observer
+    from drillctl.parameters import DrillstringParameters
+
+    obs = make_observer(name, DrillstringParameters().lumped())
+    with pytest.raises(DataError, match=r"^y = 'ab'"):
+        obs.step(0.0, "ab", math.nan)
+    with pytest.raises(DataError, match=r"^u = 'x'"):
+        obs.step(0.0, [4000.0, 9.0], "x")

@@ -42,6 +42,20 @@ def _check_initial(model: TorsionalModel, x0: Any, P0: Any) -> tuple[np.ndarray,
     return x, P
 
 
+def _not_numbers(t: Any, y: Any, u: Any) -> DataError:
+    """The error for the first argument of ``step`` that is not numeric."""
+    for name, value, expected in (
+        ("t", t, "a time in s"),
+        ("y", y, "(surface_torque, drive_speed) in N·m and rad/s"),
+        ("u", u, "a motor torque in N·m or nan"),
+    ):
+        try:
+            np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            return DataError(f"{name} = {value!r}: expected {expected}")
+    return DataError(f"t, y, u = {t!r}, {y!r}, {u!r}: expected numbers")
+
+
 class FilterObserver:
     """Observer protocol (see :mod:`drillctl.observers.base`) around one filterpy filter.
 
@@ -105,9 +119,12 @@ class FilterObserver:
         x_hat : ndarray, shape (n,)
             The estimate after the update, in the order of ``state_labels``.
         """
-        t = float(t)
-        u = float(u)
-        z = np.asarray(y, dtype=float)
+        try:
+            t = float(t)
+            u = float(u)
+            z = np.asarray(y, dtype=float)
+        except (TypeError, ValueError):
+            raise _not_numbers(t, y, u) from None
         if z.shape != (2,):
             z = z.reshape(-1)
             if z.shape != (2,):
