@@ -32,6 +32,7 @@ from __future__ import annotations
 import hashlib
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -62,7 +63,7 @@ from .dynamics import (
     state_tuple,
 )
 
-_JIT = {"cache": True, "error_model": "numpy"}
+_JIT: dict[str, Any] = {"cache": True, "error_model": "numpy"}
 # error_model="numpy": a division by zero gives inf/nan, which the step control rejects
 # as a non-finite step, instead of a checked Python exception in every division.
 

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numba import njit
@@ -250,7 +250,7 @@ def as_nlsys(model: PlantModel, name: str = "drillstring") -> control.NonlinearI
 # decrement per call, which was about half the cost of a right-hand side; tuples cost
 # nothing.  ``error_model="numpy"``: a division by zero gives inf/nan (which the
 # integrator rejects as a non-finite step) instead of a checked Python exception.
-_JIT = {"cache": True, "error_model": "numpy"}
+_JIT: dict[str, Any] = {"cache": True, "error_model": "numpy"}
 
 
 @njit(**_JIT)
