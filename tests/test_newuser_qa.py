@@ -504,3 +504,16 @@ def test_observer_step_with_text_is_a_data_error(name) -> None:
         obs.step(0.0, "ab", math.nan)
     with pytest.raises(DataError, match=r"^u = 'x'"):
         obs.step(0.0, [4000.0, 9.0], "x")
+
+
+@pytest.mark.parametrize(
+    "units",
+    [["--torque-unit", "kN*m", "--speed-unit", "rpm"], ["--torque-unit", "kN*m"]],
+)
+def test_estimate_in_the_wrong_units_is_not_reported_as_success(capsys, tmp_path, units) -> None:
+    """Before: the README's `--torque-unit kN*m --speed-unit rpm` on the N·m, rad/s example
+    wrote bit speeds of ±15 000 rad/s (drive speed 0.94 rad/s after the rpm conversion)
+    and reported 'wrote estimate.csv'."""
+    out = tmp_path / "est.csv"
+    _fails(capsys, ["estimate", str(EXAMPLE), "--out", str(out), *units], "--torque-unit")
+    assert not out.exists()

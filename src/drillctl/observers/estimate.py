@@ -363,6 +363,18 @@ def estimate_bit_speed(
             f"t = {t[bad[0]]:.6g} s; check the units of the columns (time in seconds, "
             "--torque-unit, --speed-unit) and the [plant] parameters"
         )
+    # No stick-slip cycle drives the bit anywhere near 10 x the table speed (the paper's
+    # worst is 3.5 x): an estimate beyond that says the model does not fit the data.
+    speeds = np.abs(y[np.isfinite(y[:, 1]), 1])
+    limit = max(10.0 * float(speeds.max(initial=0.0)), 10.0)
+    peak = float(np.max(np.abs(states[BIT_SPEED])))
+    if peak > limit:
+        raise DataError(
+            f"{record.source or 'record'}: the estimated bit speed reaches {peak:.3g} rad/s, "
+            f"more than 10 x the largest measured drive speed (limit {limit:.3g} rad/s): the "
+            "filter's model does not fit the data; check the units of the columns "
+            "(time in seconds, --torque-unit, --speed-unit) and the [plant] parameters"
+        )
     meta = {
         "observer": observer,
         "options": dataclasses.asdict(opts),
