@@ -267,3 +267,20 @@ def test_classify_monodromy_from_the_trace_matches_hill_floquet():
         ref = hill_floquet(p0, p1, c, om)
         assert float(got.index) == pytest.approx(float(ref.index), abs=1e-6)
         assert float(got.max_multiplier) == pytest.approx(fl.max_multiplier, rel=1e-7)
+
+
+def test_torsional_tongue_edges_about_the_orbit_agree_with_the_chart(lp):
+    from drillctl.linear import tongues
+
+    found = tongues(lp, 1.9, 3.0, mode="torsional", n_grid=200, torsion_linearization="orbit")
+    assert len(found) == 1 and found[0].order == 1 and found[0].lower == 1.9
+    edge = found[0].upper
+    assert 2.13 < edge < 2.14  # uniform rotation: 2.7636
+    assert "about the periodic orbit" in found[0].formula
+    ds = bit_excitation_chart(lp, np.linspace(1.9, 2.3, 81), [0.0, lp.Tf], [0.0])
+    col = ds.sel(Tf=lp.Tf)
+    assert np.all(~col["torsional_stable"].values[col.w0.values < edge - 1e-3])
+    assert np.all(col["torsional_stable"].values[col.w0.values > edge + 1e-3])
+    # the default is unchanged: about uniform rotation
+    (old,) = tongues(lp, 1.9, 3.0, mode="torsional", n_grid=200)
+    assert old.upper == pytest.approx(2.7636, abs=1e-3) and "uniform" in old.formula

@@ -45,7 +45,12 @@ from ..errors import DataError, bad_value
 from ..parameters import DrillstringParameters, LumpedParameters
 from .bending import BendingDamping, bending_hill_coefficients
 from .floquet import STABILITY_TOL, HillFloquet, hill_floquet
-from .torsional import OrbitFloquet, _check_lumped, torsional_hill_coefficients
+from .torsional import (
+    OrbitFloquet,
+    _check_lumped,
+    torsional_hill_coefficients,
+    torsional_orbit_floquet,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     import xarray as xr
@@ -150,6 +155,7 @@ def tongues(
     mode: Mode = "bending",
     damping: BendingDamping | None = None,
     n_grid: int = 4000,
+    torsion_linearization: TorsionLinearization = "uniform",
     progress: Progress | None = None,
 ) -> list[CriticalSpeed]:
     """Instability tongues of one mode crossed by ω0 ∈ [w0_min, w0_max] (rad/s).
@@ -162,6 +168,12 @@ def tongues(
     grid spacing can be missed: raise ``n_grid`` for high orders.  The cost per speed
     grows as 1/ω0 (the period of the modulation); ``progress(done, total)`` is called
     as the grid (20 parts) and then the bisection (40 halvings at most) advance.
+
+    ``torsion_linearization="orbit"`` (torsional mode): the index about the periodic
+    orbit (:func:`torsional_orbit_chart` on the grid, each bisection point shot from the
+    orbit at its lower bracket), uniform rotation where no orbit is found; the default
+    ``"uniform"`` keeps the Hill equation about uniform rotation (an over-estimate of
+    the torsional tongues, ``docs/linear.md`` §3).
     """
     lp = _check_lumped(lumped)
     damping = BendingDamping() if damping is None else damping
@@ -172,24 +184,64 @@ def tongues(
     )
     w[0], w[-1] = w0_min, w0_max  # exact ends (1/(1/x) may differ from x by rounding)
     total = 20 + 40
-    parts = _chunked(lambda ws: _hill(lp, mode, ws, damping), w, None, n_parts=20)
+    about_orbit = mode == "torsional" and _check_linearization(torsion_linearization) == "orbit"
+    if about_orbit:
+        report = None if progress is None else (lambda d, n: progress(20 * d // n, total))
+        orb = torsional_orbit_chart(lp, w, np.array([lp.Tf]), progress=report)
+        uni = _hill(lp, mode, w, damping)
+        found = orb.converged[:, 0]
+        grid = HillFloquet(
+            *(
+                np.where(found, getattr(orb.floquet, f)[:, 0], getattr(uni, f))
+                for f in HillFloquet.__slots__
+            )
+        )
+        start = np.stack([orb.psi0[:, 0], orb.psidot0[:, 0]])
+    else:
+        parts = _chunked(lambda ws: _hill(lp, mode, ws, damping), w, None, n_parts=20)
+        grid = _concat(parts)
+        found = np.zeros(w.shape, bool)
     if progress is not None:
         progress(20, total)
-    grid = _concat(parts)
+
+    def evaluate(speeds: np.ndarray, guess=None) -> tuple[HillFloquet, np.ndarray]:
+        """Index at ``speeds``; with the orbit, also its (ψ(0), ψ̇(0)) (NaN: none)."""
+        uniform = _hill(lp, mode, speeds, damping)
+        if not about_orbit:
+            return uniform, np.full((2, speeds.size), np.nan)
+        r = torsional_orbit_floquet(lp, speeds, lp.Tf, guess=guess)
+        fl = HillFloquet(
+            *(
+                np.where(r.converged, getattr(r.floquet, f), getattr(uniform, f))
+                for f in HillFloquet.__slots__
+            )
+        )
+        return fl, np.stack([r.psi0, r.psidot0])
+
     g = grid.index
     unstable = g > STABILITY_TOL
     crossings = np.flatnonzero(unstable[1:] != unstable[:-1])
     # Bisection on all sign changes at once: one vectorised Floquet pass per halving
     lo_w, hi_w = w[crossings], w[crossings + 1]
     lo_unstable = unstable[crossings]
+    if about_orbit:  # shoot each midpoint from the orbit at a bracket
+        lo_z = start[:, crossings]
+        hi_z = start[:, crossings + 1]
     for i in range(40):
         if lo_w.size == 0 or np.all(hi_w - lo_w < 1e-10):
             break
         mid = 0.5 * (lo_w + hi_w)
-        mid_unstable = _hill(lp, mode, mid, damping).index > STABILITY_TOL
+        guess = None
+        if about_orbit:
+            guess = tuple(np.where(np.isfinite(lo_z), lo_z, hi_z))
+        res, mid_z = evaluate(mid, guess)
+        mid_unstable = res.index > STABILITY_TOL
         same = mid_unstable == lo_unstable
         lo_w = np.where(same, mid, lo_w)
         hi_w = np.where(same, hi_w, mid)
+        if about_orbit:
+            lo_z = np.where(same, mid_z, lo_z)
+            hi_z = np.where(same, hi_z, mid_z)
         if progress is not None:
             progress(21 + i, total)
     if progress is not None:
@@ -212,7 +264,7 @@ def tongues(
             probe, mu = w[k], float(grid.half_trace[k])
         else:  # narrower than the grid spacing
             probe = math.sqrt(lo * hi)
-            mu = float(_hill(lp, mode, np.asarray(probe), damping).half_trace)
+            mu = float(evaluate(np.array([probe]))[0].half_trace[0])
         odd = mu < 0
         x = 2.0 * wn / (lp.n * probe)
         j = 2 * max(0, round((x - 1) / 2)) + 1 if odd else 2 * max(1, round(x / 2))
@@ -225,12 +277,32 @@ def tongues(
                 speed=2.0 * wn / (lp.n * j),
                 lower=float(lo),
                 upper=float(hi),
-                formula=f"n ω0 ≈ 2 {sym} / {j}"
-                + ("" if mode == "bending" else ", about uniform rotation (an over-estimate)"),
+                formula=f"n ω0 ≈ 2 {sym} / {j}" + _basis(mode, about_orbit, found, w, lo, hi),
                 clipped=bool(lo == w0_min or hi == w0_max),
             )
         )
     return out
+
+
+def _basis(mode: str, about_orbit: bool, found: np.ndarray, w, lo: float, hi: float) -> str:
+    """How a tongue was computed, for its ``formula``."""
+    if mode == "bending":
+        return ""
+    uniform = ", about uniform rotation (an over-estimate)"
+    if not about_orbit:
+        return uniform
+    near = (w >= lo) & (w <= hi)
+    if not near.any():
+        near = np.abs(w - 0.5 * (lo + hi)) == np.min(np.abs(w - 0.5 * (lo + hi)))
+    if np.all(found[near]):
+        return ", about the periodic orbit"
+    if not np.any(found[near]):
+        return ", about uniform rotation: no periodic orbit found (an over-estimate)"
+    ws = w[near & found]
+    return (
+        f", about the periodic orbit at {ws.min():.4g}–{ws.max():.4g} rad/s,"
+        " uniform rotation where none was found"
+    )
 
 
 def critical_speeds(
@@ -240,6 +312,7 @@ def critical_speeds(
     *,
     damping: BendingDamping | None = None,
     n_grid: int = 4000,
+    torsion_linearization: TorsionLinearization = "uniform",
     progress: Progress | None = None,
 ) -> list[CriticalSpeed]:
     """Forced resonances and parametric tongues in [w0_min, w0_max] (rad/s), by speed.
@@ -249,6 +322,7 @@ def critical_speeds(
     ripple through the unbalance terms, (n ± 1) ω0 = ω_b.  Parametric: :func:`tongues`
     of both modes.  (The torsional resonance of a fluctuating *table*, ω_r ≈ ω_s, is
     in the fluctuation frequency ω_r, not in ω0; see ``drillctl linearize``.)
+    ``torsion_linearization`` is that of :func:`tongues` for the torsional ones.
     ``progress(done, total)`` follows the two :func:`tongues` searches.
     """
     lp = _check_lumped(lumped)
@@ -276,7 +350,14 @@ def critical_speeds(
                 progress(k * total + done, 2 * total)
 
         out += tongues(
-            lp, w0_min, w0_max, mode=mode, damping=damping, n_grid=n_grid, progress=report
+            lp,
+            w0_min,
+            w0_max,
+            mode=mode,
+            damping=damping,
+            n_grid=n_grid,
+            torsion_linearization=torsion_linearization,
+            progress=report,
         )
     return sorted(out, key=lambda c: c.lower)
 
@@ -387,8 +468,6 @@ def torsional_orbit_chart(
     orbits coexist, the one found first is kept: the one Newton reaches from the first
     harmonic, else the one continued from a neighbour.
     """
-    from .torsional import torsional_orbit_floquet
-
     lp = _check_lumped(lumped)
     w = np.asarray(w0, dtype=float).ravel()
     tf = np.asarray(tob_amplitude, dtype=float).ravel()
