@@ -24,7 +24,15 @@ from .bending import (
     equivalent_drag,
     unbalance_response,
 )
-from .floquet import FloquetResult, HillFloquet, floquet, hill_floquet, hill_matrix, monodromy
+from .floquet import (
+    FloquetResult,
+    HillFloquet,
+    classify_monodromy,
+    floquet,
+    hill_floquet,
+    hill_matrix,
+    monodromy,
+)
 from .report import linear_summary
 from .stability import (
     MAX_CHART_POINTS,
@@ -36,10 +44,12 @@ from .stability import (
     plot_stability_chart,
     speed_chart,
     tongues,
+    torsional_orbit_chart,
     write_chart,
 )
 from .torsional import (
     TORSIONAL_OUTPUTS,
+    OrbitFloquet,
     TorsionalModes,
     TorsionalOperatingPoint,
     TorsionalOrbit,
@@ -49,6 +59,7 @@ from .torsional import (
     torsional_model,
     torsional_modes,
     torsional_operating_point,
+    torsional_orbit_floquet,
     torsional_periodic_orbit,
     torsional_periodic_system,
     torsional_transfer_function,
@@ -69,12 +80,14 @@ __all__ = [
     "CriticalSpeed",
     "FloquetResult",
     "HillFloquet",
+    "OrbitFloquet",
     "TorsionalModes",
     "TorsionalOperatingPoint",
     "TorsionalOrbit",
     "bending_hill_coefficients",
     "bending_model",
     "bit_excitation_chart",
+    "classify_monodromy",
     "coupled_floquet",
     "critical_speeds",
     "eps_chart",
@@ -97,6 +110,8 @@ __all__ = [
     "torsional_model",
     "torsional_modes",
     "torsional_operating_point",
+    "torsional_orbit_chart",
+    "torsional_orbit_floquet",
     "torsional_periodic_orbit",
     "torsional_periodic_system",
     "torsional_transfer_function",
