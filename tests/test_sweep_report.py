@@ -212,3 +212,20 @@ def test_cells_that_repeat_a_case_count_once(tmp_path):
     points = [tuple(r[1:col]) for r in ol]
     assert len(set(points)) == len(points)  # no case listed twice
     assert all(r[col] in (1.0, 3.0) for r in brows if r[0] == "pi")
+
+
+def test_map_boundaries_use_the_orbit_torsional_tongue():
+    """Below ~2.8 rad/s the torsional tongue drawn on maps is the one about the periodic
+    orbit (upper edge ≈ 2.13 rad/s at Table 1), not the too-wide uniform-rotation one
+    (≈ 2.76 rad/s), which the simulator does not show (docs/linear.md)."""
+    from drillctl.linear import critical_speeds
+    from drillctl.parameters import DrillstringParameters
+    from drillctl.sweep.maps import stability_boundaries
+
+    st = Study.from_mapping({"axes": {"w0": [1.5, 3.0]}})
+    tongues = [b for b in stability_boundaries(st, "w0", 1.5, 3.0) if b.lower < b.upper]
+    assert tongues, "expected the first torsional tongue inside 1.5-3 rad/s"
+    top = max(b.upper for b in tongues)
+    uniform = critical_speeds(DrillstringParameters(), 1.5, 3.0)
+    top_uniform = max(c.upper for c in uniform if c.mode == "torsional" and c.lower < c.upper)
+    assert 2.0 < top < 2.3 < 2.6 < top_uniform

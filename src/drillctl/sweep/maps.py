@@ -148,7 +148,9 @@ def _compute_boundaries(study: Study, axis: str, lo: float, hi: float) -> list[B
     if not 0 < lo < hi:
         return []
     out = []
-    for c in critical_speeds(plant, lo, hi):
+    # torsional tongues about the true periodic orbit (uniform rotation where no orbit is
+    # found): the uniform-rotation tongue reaches ~30 % too far in ω0 (docs/linear.md)
+    for c in critical_speeds(plant, lo, hi, torsion_linearization="orbit"):
         tag = " = ".join(part.strip() for part in c.formula.split(",")[0].split("=")[:2])
         out.append(Boundary("w0", c.lower, c.upper, f"{c.name} ({c.formula})", tag=tag))
     return out
