@@ -517,3 +517,27 @@ def test_estimate_in_the_wrong_units_is_not_reported_as_success(capsys, tmp_path
     out = tmp_path / "est.csv"
     _fails(capsys, ["estimate", str(EXAMPLE), "--out", str(out), *units], "--torque-unit")
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ the segment stepper
+
+
+def test_segment_simulator_refuses_a_nan_torque_and_a_nan_stop_time() -> None:
+    """Before: advance(0.5, torque=nan) never returned (the compiled integrator looped
+    forever on the NaN right-hand side); advance(nan) returned at once with status
+    SUCCESS at t = 0; advance(inf) ran on for 285 000 s to max_steps."""
+    from drillctl.parameters import DriveParameters
+    from drillctl.simulate import SegmentSimulator
+
+    sim = SegmentSimulator(scenario=Scenario(t_end=2.0), drive=DriveParameters())
+    with pytest.raises(ConfigError, match=r"^torque = nan"):
+        sim.set_torque(math.nan)
+    with pytest.raises(ConfigError, match=r"^torque = nan"):
+        sim.advance(0.5, torque=math.nan)
+    with pytest.raises(ConfigError, match=r"^t_stop = nan"):
+        sim.advance(math.nan, torque=0.0)
+    with pytest.raises(ConfigError, match=r"^t_stop = inf"):
+        sim.advance(math.inf, torque=0.0)
+    assert sim.t == 0.0
+    sim.advance(0.5, torque=0.0)  # still usable
+    assert sim.t == 0.5

@@ -391,12 +391,20 @@ class SegmentSimulator:
 
     def set_torque(self, torque: float) -> None:
         """Hold the motor torque ``torque`` (N·m) from now on."""
-        if float(torque) != self.ws[self._hk.WS_U]:
-            self.ws[self._hk.WS_U] = float(torque)
+        try:
+            u = float(torque)
+        except (TypeError, ValueError):
+            u = math.nan
+        # a NaN torque makes every step fail its error test: the integrator never returns
+        if not math.isfinite(u):
+            raise bad_value("torque", torque, "a finite motor torque in N·m")
+        if u != self.ws[self._hk.WS_U]:
+            self.ws[self._hk.WS_U] = u
             self.wi[self._hk.WI_FVALID] = 0
 
     def advance(self, t_stop: float, torque: float | None = None) -> np.ndarray:
         """Integrate to ``t_stop`` (s) with the torque held; returns the state (8,) there."""
+        _real("t_stop", t_stop)  # inf would run on to max_steps, NaN would return at once
         if torque is not None:
             self.set_torque(torque)
         if not self.running:
