@@ -67,6 +67,7 @@ from drillctl.simulate import Scenario, SimulationOptions, simulate
 RTOL = 1e-10
 OUTPUT_DT = 1e-3
 SPLINE_DEGREE = 7
+MIN_DEGREE = 3
 TERMS = ("table", "viscous", "drag", "bit", "stiffness", "moment", "wall")
 
 
@@ -179,7 +180,7 @@ def energy_balance(
 
     ``params`` is the model the balance is written for (normally the one simulated).
     ``t_start`` is rounded up to a sample; every smooth segment between events must hold
-    at least SPLINE_DEGREE + 1 samples.
+    at least MIN_DEGREE + 1 samples (SPLINE_DEGREE + 1 for the full order).
     """
     lp = params.lumped()
     model = dynamics.plant_model(
@@ -200,22 +201,25 @@ def energy_balance(
     for i, (a, b) in enumerate(itertools.pairwise(bounds)):
         inside = (t >= a if i == 0 else t > a) & (t <= b if i == len(bounds) - 2 else t < b)
         ts = t[inside]
-        assert ts.size > SPLINE_DEGREE, (
+        # a short segment (a few samples between close events) gets a lower degree; the
+        # quadrature estimate compares with two degrees lower
+        degree = min(SPLINE_DEGREE, ts.size - 1)
+        assert degree >= MIN_DEGREE, (
             f"segment [{a}, {b}] s holds {ts.size} samples: lower output_dt"
         )
         seg_work = 0.0
         for key, p in P.items():
-            w = float(_spline(ts, p[inside], SPLINE_DEGREE).integrate(a, b, extrapolate=True))
-            w5 = float(_spline(ts, p[inside], 5).integrate(a, b, extrapolate=True))
+            w = float(_spline(ts, p[inside], degree).integrate(a, b, extrapolate=True))
+            w5 = float(_spline(ts, p[inside], degree - 2).integrate(a, b, extrapolate=True))
             work[key] += w
             seg_work += w
             quadrature += abs(w - w5)
-        spline_e = _spline(ts, E[inside], SPLINE_DEGREE)
+        spline_e = _spline(ts, E[inside], degree)
         ea, eb = float(spline_e(a)), float(spline_e(b))
         e_after.append(ea)
         e_before.append(eb)
         seg_res.append(eb - ea - seg_work)
-        phi_at.append(float(_spline(ts, res.states[4, inside], SPLINE_DEGREE)(b)))
+        phi_at.append(float(_spline(ts, res.states[4, inside], degree)(b)))
     jumps_states = np.array(e_after[1:]) - np.array(e_before[:-1])
     jumps_log = np.array(
         [_logged_jump(e, ph, lp, options) for e, ph in zip(ev, phi_at[:-1], strict=True)]
@@ -409,3 +413,21 @@ def test_the_residual_is_integration_error(runs, name) -> None:
     coarse = energy_balance(res, case.params, case.scenario, options, t_start=case.t_start)
     assert abs(coarse.residual()) < coarse.tolerance
     assert abs(coarse.residual()) > 5 * abs(runs[name][1].residual())
+
+
+@pytest.mark.slow
+def test_balance_of_the_cli_case_w0_7_wr_2_with_every_kind_of_event() -> None:
+    """`drillctl simulate --w0 7 --wr 2 --ic steady`, 100 s: ~1800 impacts, contact starts
+    and ends, ~240 roll <-> slide switches, ~90 slip reversals (~90 s; output every 50 µs
+    so that the segments between close events keep a few samples)."""
+    params = DrillstringParameters()
+    scenario = Scenario(table_speed=7.0, speed_frequency=2.0, t_end=100.0, initial="steady")
+    options = SimulationOptions(rtol=RTOL, output_dt=5e-5)
+    res = simulate(params, scenario, options)
+    assert res.status is Status.SUCCESS
+    bal = energy_balance(res, params, scenario, options)
+    assert set(np.unique(bal.event_kinds)) == set(EventKind)
+    assert abs(bal.residual()) < bal.tolerance
+    assert np.max(np.abs(bal.segment_residuals)) < bal.tolerance
+    assert -bal.work["wall"] > 1e3 * bal.tolerance  # friction: ≈ 2.9 kJ
+    assert abs(bal.residual({"drag": 1.01})) > 10 * bal.tolerance
