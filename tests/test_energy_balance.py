@@ -38,7 +38,7 @@ compared with the jump *from the event log* (kinetic energy from the logged velo
 Tolerance: per accepted step the integrator admits an error of RMS norm ≤ 1 in units of
 ``atol_i + rtol_i |y_i|``, which changes E by at most ``sqrt(8) ‖∇E ∘ tol‖₂`` (Cauchy–
 Schwarz); the bound is that times the step count (plus two for the endpoint samples,
-taken from the dense output), plus a quadrature estimate (degree 7 against degree 5).
+taken from the dense output), plus a quadrature estimate (the spline against one two degrees lower).
 The logged jump of an impact or a contact end includes the spring energy of the restart
 inset (r scaled to (1 − restart_offset) b_c, −1.5e-7 J per impact with Table 1): left out,
 it is the floor of the impact balance at tight rtol.  Every balance below closes well
