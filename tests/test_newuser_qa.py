@@ -198,6 +198,7 @@ def test_more_output_samples_than_memory_is_a_one_line_error(capsys, tmp_path, a
         ("[observer]\ntorque_noyse = 1\n", ("torque_noyse", "[observer]", "torque_noise")),
         ("[controller.pi]\nbandwith = 3\n", ("bandwith", "[controller.pi]", "bandwidth")),
         ("[controller.pii]\nbandwidth = 3\n", ("[controller.pii]", "[controller.pi]")),
+        ("[simulation]\nrtoll = 1e-6\n", ("rtoll", "[simulation]", "rtol")),
     ],
 )
 @pytest.mark.parametrize("command", [["simulate", "--t-end", "1"], ["params"]])
@@ -205,7 +206,8 @@ def test_a_typo_in_any_table_is_an_error_even_where_unused(
     capsys, tmp_path, table, needles, command
 ) -> None:
     """Before: `drillctl simulate` without --controller (and `drillctl params`) ran and
-    reported success with a misspelt [measurement]/[observer]/[controller.NAME] key:
+    reported success with a misspelt [measurement]/[observer]/[controller.NAME] key
+    (params, linearize and stability-chart also with a misspelt [simulation] key):
     the user believed a setting applied that was never read (the README promises that
     unknown keys are errors)."""
     cfg = tmp_path / "c.toml"

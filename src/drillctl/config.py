@@ -64,6 +64,10 @@ def _check_unused_tables(data: Mapping[str, Any]) -> None:
     from .measurement import MeasurementModel
 
     MeasurementModel.from_mapping(data.get("measurement", {}))
+    if data.get("simulation"):  # the simulator imports numba: only when there is a table
+        from .simulate import SimulationOptions
+
+        SimulationOptions.from_mapping(data["simulation"])
     if data.get("observer"):  # observers import filterpy: only when there is a table
         from .observers.model import ObserverOptions
 
