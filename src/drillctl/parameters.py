@@ -232,7 +232,7 @@ class DrillstringParameters:
         )
         for name in ("poisson_ratio", "wall_poisson_ratio"):
             nu = getattr(self, name)
-            if not isinstance(nu, numbers.Real) or not -1.0 < nu < 0.5:
+            if not isinstance(nu, numbers.Real) or not -1.0 < float(nu) < 0.5:
                 raise bad_value(name, nu, "a Poisson ratio in (-1, 0.5)")
             object.__setattr__(self, name, float(nu))
         if self.collar_inner_diameter >= self.collar_outer_diameter:
