@@ -543,3 +543,9 @@ def test_segment_simulator_refuses_a_nan_torque_and_a_nan_stop_time() -> None:
     assert sim.t == 0.0
     sim.advance(0.5, torque=0.0)  # still usable
     assert sim.t == 0.5
+
+
+def test_simulate_fluctuation_amplitude_without_frequency_is_refused(capsys) -> None:
+    """Before: `--wa 2` without `--wr` ran a constant table speed (ωr = 0 means constant)
+    and reported it as if the fluctuation had been applied."""
+    _fails(capsys, ["simulate", "--t-end", "1", "--wa", "2"], "--wa", "--wr")

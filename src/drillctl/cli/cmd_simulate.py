@@ -97,6 +97,11 @@ def run(args: argparse.Namespace) -> int:
         _check_output("--out", args.out, (".nc", ".csv"), "a file name")
     if args.plot:
         _check_output("--plot", args.plot, _figure_suffixes(), "a figure file")
+    if args.wa != 0.0 and args.wr == 0.0:
+        raise ConfigError(
+            f"--wa = {args.wa:g} with --wr = 0: expected a fluctuation frequency --wr > 0 rad/s "
+            "(with ωr = 0 the table speed is constant and --wa has no effect)"
+        )
     cfg = load_config(args.config)
     sim_table = dict(cfg.simulation)
     if args.rtol is not None:
