@@ -549,3 +549,15 @@ def test_simulate_fluctuation_amplitude_without_frequency_is_refused(capsys) -> 
     """Before: `--wa 2` without `--wr` ran a constant table speed (ωr = 0 means constant)
     and reported it as if the fluctuation had been applied."""
     _fails(capsys, ["simulate", "--t-end", "1", "--wa", "2"], "--wa", "--wr")
+
+
+def test_plot_run_without_suffix_still_writes_a_png(tmp_path, short_run) -> None:
+    """The temporary name of the atomic write must not choose the figure format:
+    plot_run(result, "run") writes a PNG named run (matplotlib's default format)."""
+    from drillctl.plotting import plot_run
+
+    plot_run(short_run, tmp_path / "run")
+    assert (tmp_path / "run").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    plot_run(short_run, tmp_path / "run.pdf")
+    assert (tmp_path / "run.pdf").read_bytes()[:5] == b"%PDF-"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "run.pdf"]

@@ -81,7 +81,9 @@ def plot_run(result: SimulationResult, path: str | Path, *, title: str | None = 
     fig.suptitle(title, fontsize=10)
     from .results import write_atomically
 
+    # the format from the final name (the temporary one must not choose it)
+    fmt = Path(path).suffix.lstrip(".").lower() or plt.rcParams["savefig.format"]
     try:
-        return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=120))
+        return write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=120, format=fmt))
     finally:
         plt.close(fig)
