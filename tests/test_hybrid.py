@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from drillctl.contact import collar_kinetic_energy
-from drillctl.parameters import DrillstringParameters
+from drillctl.parameters import DrillstringParameters, DriveParameters
 from drillctl.results import ContactState, EventKind, Status
 from drillctl.simulate import Scenario, SimulationOptions, simulate
 
@@ -425,3 +425,29 @@ def test_coarse_output_skips_the_interpolant_without_changing_the_run(w0, initia
     np.testing.assert_array_equal(coarse.states, fine.states[:, ::100])
     np.testing.assert_array_equal(coarse.events, fine.events)
     assert coarse.counters["rhs_evaluations"] < fine.counters["rhs_evaluations"]
+
+
+@pytest.mark.parametrize("initial_step", [0.0, 1e-3])
+def test_nan_input_ends_with_nonfinite_status_not_a_hang(initial_step) -> None:
+    """A NaN held torque reaching the kernel directly (bypassing SegmentSimulator's
+    check) made the step size NaN, which passes every `<` guard: the loop never ended.
+    It must stop at once with NONFINITE, whether or not a step size was proposed."""
+    import threading
+
+    from drillctl import _hybrid as hk
+    from drillctl.simulate import SegmentSimulator
+
+    sim = SegmentSimulator(
+        DrillstringParameters(), Scenario(table_speed=9.0, t_end=1.0, initial="rest"),
+        drive=DriveParameters(),
+    )  # fmt: skip
+    sim.ws[hk.WS_U] = math.nan
+    sim.ws[hk.WS_H] = initial_step
+    sim.wi[hk.WI_FVALID] = 0
+    args = (sim.y, sim.f, sim.ws, sim.wi, sim.model.packed, sim.opt, sim.atol, sim.rtolv,
+            sim.out_t, sim.out_y, sim.out_mode, sim.out_u, sim.ev, 0.5)  # fmt: skip
+    worker = threading.Thread(target=hk.advance, args=args, daemon=True)
+    worker.start()
+    worker.join(timeout=30.0)  # the kernel releases the GIL
+    assert not worker.is_alive(), "the kernel did not return"
+    assert sim.status is Status.NONFINITE

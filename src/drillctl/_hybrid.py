@@ -606,6 +606,11 @@ def advance(
         if wi[WI_NEV] >= max_events:
             wi[WI_STATUS] = ST_MAX_EVENTS
             break
+        if not math.isfinite(h_prop):
+            # a NaN step (e.g. from a NaN input torque through the initial step size)
+            # would pass every `<` test below and loop for ever
+            wi[WI_STATUS] = ST_NONFINITE
+            break
         h_min = 10.0 * 2.220446049250313e-16 * max(abs(t), 1.0)
         h = min(h_prop, t_stop - t)
         clipped = h < h_prop
@@ -657,7 +662,7 @@ def advance(
             h_prop = 0.25 * h
             rejected = True
             wi[WI_NREJ] += 1
-            if h_prop < h_min:
+            if not h_prop >= h_min:  # NaN-safe
                 wi[WI_STATUS] = ST_NONFINITE
                 break
             continue
@@ -665,7 +670,7 @@ def advance(
             err = 0.0
         else:
             err = h * e5 / math.sqrt((e5 + 0.01 * e3) * NX)
-        if err >= 1.0:
+        if not err < 1.0:  # a NaN error estimate is a rejection, not an accepted step
             h_prop = h * max(0.2, 0.9 * err ** (-1.0 / 8.0))
             rejected = True
             wi[WI_NREJ] += 1
