@@ -561,3 +561,25 @@ def test_plot_run_without_suffix_still_writes_a_png(tmp_path, short_run) -> None
     plot_run(short_run, tmp_path / "run.pdf")
     assert (tmp_path / "run.pdf").read_bytes()[:5] == b"%PDF-"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "run.pdf"]
+
+
+def test_estimate_reads_the_csv_that_simulate_writes(capsys, tmp_path) -> None:
+    """Before: `drillctl simulate --out run.csv` writes a units row under the header, and
+    `drillctl estimate run.csv` stopped at it ("line 2, column 'time': expected a number,
+    found '[s]'"), so simulated data could not be fed to the estimator.  Now the units
+    row is read: skipped when it agrees with --torque-unit/--speed-unit, an error when not.
+    The estimate of the simulated run must follow its true bit speed."""
+    run = tmp_path / "run.csv"
+    assert main(["simulate", "--w0", "9", "--t-end", "20", "--out", str(run)]) == 0
+    out = tmp_path / "est.csv"
+    argv = ["estimate", str(run), "--out", str(out), "--speed-col", "omega_d"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    est = np.loadtxt(out, delimiter=",", skiprows=1)
+    true = np.genfromtxt(run, delimiter=",", skip_header=2)
+    header = run.read_text().splitlines()[0].split(",")
+    bit = true[:, header.index("bit_speed")]
+    late = est[:, 0] >= 10.0
+    rms = np.sqrt(np.mean((est[late, 1] - bit[late]) ** 2))
+    assert rms < 0.05 * 9.0, rms
+    _fails(capsys, [*argv, "--torque-unit", "kN*m"], "surface_torque", "[N m]", "--torque-unit")

@@ -140,6 +140,35 @@ def _float_cell(text: str, line: int, column: str, path: str) -> float:
         ) from None
 
 
+def _is_unit(cell: str) -> bool:
+    cell = cell.strip()
+    return len(cell) >= 2 and cell[0] == "[" and cell[-1] == "]"
+
+
+def _unit_key(unit: str) -> str:
+    """``[N m]``, ``[N·m]``, ``[N*m]`` -> ``N*m``; ``[rad/s]`` -> ``rad/s``."""
+    return "*".join(unit.strip()[1:-1].replace("·", " ").replace("*", " ").split())
+
+
+def _check_units(
+    units: list[str], idx: list[int], wanted: list[str], fmt: CsvFormat, where: str
+) -> None:
+    """A units row under the header (as ``drillctl simulate --out run.csv`` writes) must
+    agree with the units the columns are read in; unknown unit names are not judged."""
+    expected = [("s", "seconds", None), (fmt.torque_unit, "--torque-unit", TORQUE_UNITS),
+                (fmt.speed_unit, "--speed-unit", SPEED_UNITS)]  # fmt: skip
+    if fmt.motor_torque_col is not None:
+        expected.append((fmt.torque_unit, "--torque-unit", TORQUE_UNITS))
+    for column, j, (unit, option, known) in zip(wanted, idx, expected, strict=True):
+        found = _unit_key(units[j])
+        if found != unit and (known is None or found in known):
+            fix = "the time column must be in seconds" if known is None else f"set {option}"
+            raise DataError(
+                f"{where}: column {column!r} is in {units[j].strip()} by the units row; "
+                f"expected {unit}; {fix}"
+            )
+
+
 def read_surface_csv(
     path: str | Path, fmt: CsvFormat | None = None, *, max_gap: float | None = None
 ) -> SurfaceRecord:
@@ -201,6 +230,9 @@ def read_surface_csv(
             "(set the names with --time-col/--torque-col/--speed-col)"
         )
     idx = [header.index(c) for c in wanted]
+    if len(rows) > 1 and all(_is_unit(cell) for cell in rows[1]):
+        _check_units(rows[1], idx, wanted, fmt, where)
+        del rows[1], lines[1]
     data = np.empty((len(rows) - 1, len(wanted)))
     for r, (row, (line, _)) in enumerate(zip(rows[1:], lines[1:], strict=True)):
         if len(row) != len(header):
