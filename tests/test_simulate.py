@@ -344,3 +344,80 @@ def test_controller_effort_and_log_round_trip(tmp_path) -> None:
     open_loop = simulate(scenario=Scenario(table_speed=9.0, t_end=1.0))
     assert "motor_torque_rms" not in open_loop.metrics
     assert "controller_stats" not in open_loop.summary()
+
+
+# --------------------------------------------------------------------------- progress, Ctrl-C
+def _interrupt_after(calls: int):
+    seen: list[float] = []
+
+    def report(t: float, t_end: float) -> None:
+        seen.append(t)
+        if len(seen) >= calls:
+            raise KeyboardInterrupt
+
+    return report, seen
+
+
+def test_progress_leaves_the_run_unchanged_and_reports_increasing_time() -> None:
+    from drillctl.controllers import make_controller
+
+    scen = Scenario(table_speed=6.5, t_end=30.0, initial="steady")
+    seen: list[tuple[float, float]] = []
+    plain = simulate(scenario=scen)
+    shown = simulate(scenario=scen, progress=lambda t, t_end: seen.append((t, t_end)))
+    np.testing.assert_array_equal(shown.states, plain.states)
+    np.testing.assert_array_equal(shown.events, plain.events)
+    assert shown.status is Status.SUCCESS and seen and all(te == 30.0 for _, te in seen)
+    ts = [t for t, _ in seen]
+    assert ts == sorted(ts) and 0.0 <= ts[0] and ts[-1] <= 30.0
+    pi = make_controller("pi", DrillstringParameters(), DriveParameters())
+    a = simulate(scenario=scen, controller=pi)
+    b = simulate(scenario=scen, controller=pi, progress=lambda t, t_end: None)
+    np.testing.assert_array_equal(a.states, b.states)
+    with pytest.raises(ConfigError, match="progress"):
+        simulate(scenario=scen, progress="yes")  # type: ignore[arg-type]
+
+
+def test_ctrl_c_stops_a_long_run_and_keeps_what_was_integrated() -> None:
+    """A KeyboardInterrupt while the compiled kernel runs (here raised by the progress
+    callback in the main thread) sets the kernel's abort flag: the run stops at its next
+    step with status INTERRUPTED, and the samples up to there are the uninterrupted run's."""
+    scen = Scenario(table_speed=9.0, t_end=1e5, initial="steady")
+    opts = SimulationOptions(output_dt=1.0)
+    report, _ = _interrupt_after(2)
+    res = simulate(scenario=scen, options=opts, progress=report)
+    assert res.status is Status.INTERRUPTED
+    assert 0 < res.time[-1] < 1e5 and np.isfinite(res.states).all()
+    ref = simulate(scenario=Scenario(table_speed=9.0, t_end=res.time[-1], initial="steady"),
+                   options=opts)  # fmt: skip
+    n = min(res.time.size, ref.time.size) - 1  # the last step of ref is cut at its t_end
+    np.testing.assert_array_equal(res.states[:, :n], ref.states[:, :n])
+
+
+def test_ctrl_c_in_the_python_controller_loop_returns_the_partial_run() -> None:
+    class Hold:
+        sample_time = 0.01
+
+        def reset(self) -> None:
+            pass
+
+        def step(self, t, y, r):
+            return 5e3
+
+    report, _ = _interrupt_after(1)
+    res = simulate(scenario=Scenario(table_speed=9.0, t_end=50.0), controller=Hold(),
+                   progress=report)  # fmt: skip
+    assert res.status is Status.INTERRUPTED
+    assert res.time[-1] < 1.0 and np.isfinite(res.states).all()
+    with pytest.raises(KeyboardInterrupt):  # without progress, Ctrl-C is not caught
+        simulate(scenario=Scenario(table_speed=9.0, t_end=5.0), controller=_Raising())
+
+
+class _Raising:
+    sample_time = 0.01
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, t, y, r):
+        raise KeyboardInterrupt

@@ -16,8 +16,14 @@ Integrator state between calls lives in three small arrays so that the same comp
 
 * ``ws`` (float): time, proposed step, held motor torque, sliding direction, time of
   the last event;
-* ``wi`` (int): contact mode, counters, status, output index;
+* ``wi`` (int): contact mode, counters, status, output index, and an abort flag;
 * ``f`` (8,): the right-hand side at the current state (first-same-as-last).
+
+While :func:`advance` runs it keeps ``ws[WS_T]`` at the start of the current step and
+checks ``wi[WI_ABORT]`` before every step, so that another thread can show progress
+and stop the run (status ``ST_INTERRUPTED``, the integration up to there kept): the
+kernel releases the GIL, :func:`drillctl.simulate.simulate` with ``progress`` runs it
+in a worker thread.
 
 Numba cache and edits in other modules
 ---------------------------------------
@@ -109,7 +115,8 @@ N_WS = 5
 WI_MODE, WI_NOUT, WI_NFEV, WI_NSTEP, WI_NREJ, WI_NEV, WI_NIMP, WI_STATUS, WI_FVALID, WI_REPEAT = (
     range(10)
 )
-N_WI = 10
+WI_ABORT = 10  # set to 1 by another thread to stop a running integration (Ctrl-C)
+N_WI = 11
 # opt layout
 O_RTOL, O_MAX_STEPS, O_MAX_EVENTS, O_ENTRY_SPEED, O_EVENT_TOL, O_RESTART, O_S_TOL, O_MAX_STEP = (
     range(8)
@@ -126,7 +133,8 @@ N_OPT = 9
     ST_STEP_TOO_SMALL,
     ST_EVENT_LOOP,
     ST_NONFINITE,
-) = range(7)
+    ST_INTERRUPTED,
+) = range(8)
 
 # event kinds (mirrored by drillctl.results.EventKind)
 (
@@ -605,6 +613,11 @@ def advance(
             break
         if wi[WI_NEV] >= max_events:
             wi[WI_STATUS] = ST_MAX_EVENTS
+            break
+        # another thread may watch ws[WS_T] (progress) and set wi[WI_ABORT] (interrupt)
+        ws[WS_T] = t
+        if wi[WI_ABORT] != 0:
+            wi[WI_STATUS] = ST_INTERRUPTED
             break
         if not math.isfinite(h_prop):
             # a NaN step (e.g. from a NaN input torque through the initial step size)

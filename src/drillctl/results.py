@@ -79,6 +79,10 @@ class Status(enum.Enum):
         6,
         "the state became NaN/inf even with tiny steps; check parameters and initial state",
     )
+    INTERRUPTED = (
+        7,
+        "interrupted (Ctrl-C) before t_end; the result holds the run up to the interruption",
+    )
 
     def __init__(self, code: int, text: str) -> None:
         self.code = code

@@ -19,8 +19,10 @@ from __future__ import annotations
 import math
 import numbers
 import os
+import sys
+import threading
 import time as _time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
@@ -374,6 +376,9 @@ class SegmentSimulator:
         self.ev = np.empty((256, hk.N_EF))
         self.integration_seconds = 0.0
         self._provenance = dict(provenance or {})
+        self.progress: Progress | None = None
+        """A :class:`Progress` (set by :func:`simulate`): the compiled integration then
+        runs in a worker thread, reports its time and stops cleanly on Ctrl-C."""
 
     @property
     def t(self) -> float:
@@ -409,11 +414,16 @@ class SegmentSimulator:
             self.set_torque(torque)
         if not self.running:
             return self.y.copy()
+
+        def call() -> np.ndarray:
+            return self._hk.advance(
+                self.y, self.f, self.ws, self.wi, self.model.packed, self.opt, self.atol,
+                self.rtolv, self.out_t, self.out_y, self.out_mode, self.out_u, self.ev,
+                float(t_stop),
+            )  # fmt: skip
+
         t0 = _time.perf_counter()
-        self.ev = self._hk.advance(
-            self.y, self.f, self.ws, self.wi, self.model.packed, self.opt, self.atol, self.rtolv,
-            self.out_t, self.out_y, self.out_mode, self.out_u, self.ev, float(t_stop),
-        )  # fmt: skip
+        self.ev = _run_kernel(self, call)
         self.integration_seconds += _time.perf_counter() - t0
         return self.y.copy()
 
@@ -459,6 +469,74 @@ class SegmentSimulator:
         )
 
 
+class Progress:
+    """Progress of one simulation and its interruption by Ctrl-C.
+
+    ``report`` is called with ``(t, t_end)`` (s) about ten times a second while the
+    compiled integration runs; ``True`` in :func:`simulate` means a tqdm bar on stderr
+    (shown on a terminal only; nothing without tqdm).  A ``KeyboardInterrupt`` during
+    the run stops the integration at its next step: the result then holds the run up
+    to there, with status :attr:`~drillctl.results.Status.INTERRUPTED`.
+    """
+
+    def __init__(self, t_end: float, report: Callable[[float, float], object] | None) -> None:
+        self.t_end = float(t_end)
+        self._report = report
+        self._bar: Any = None
+        if report is None:
+            try:
+                from tqdm import tqdm
+            except ImportError:  # tqdm is an optional ([sweep]) dependency
+                return
+            self._bar = tqdm(
+                total=self.t_end, unit="s", unit_scale=True, file=sys.stderr, disable=None,
+                desc="simulated time", bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s [{elapsed}]",
+            )  # fmt: skip
+
+    def update(self, t: float) -> None:
+        if self._report is not None:
+            self._report(t, self.t_end)
+        elif self._bar is not None:
+            self._bar.update(min(t, self.t_end) - self._bar.n)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
+def _run_kernel(sim: SegmentSimulator, call: Callable[[], np.ndarray]) -> np.ndarray:
+    """``call()`` (a compiled integration of ``sim``), in a worker thread when ``sim``
+    shows progress: the main thread reports ``ws[WS_T]`` and turns Ctrl-C into the
+    kernel's abort flag, so that the run stops at its next step with nothing lost."""
+    progress = sim.progress
+    if progress is None:
+        return call()
+    hk = sim._hk
+    out: dict[str, Any] = {}
+    done = threading.Event()  # not Thread.join: a join cut short by Ctrl-C can return early
+
+    def target() -> None:
+        try:
+            out["ev"] = call()
+        except BaseException as exc:  # pragma: no cover - re-raised below
+            out["error"] = exc
+        finally:
+            done.set()
+
+    threading.Thread(target=target, name="drillctl-integration", daemon=True).start()
+    try:
+        while not done.wait(0.1):
+            progress.update(float(sim.ws[hk.WS_T]))
+        progress.update(float(sim.ws[hk.WS_T]))
+    except KeyboardInterrupt:
+        sim.wi[hk.WI_ABORT] = 1  # the kernel stops before its next step
+        done.wait()
+    if "error" in out:
+        raise out["error"]
+    return out["ev"]
+
+
 def _sample_times(t_end: float, ts: float) -> np.ndarray:
     n = math.ceil(t_end / ts * (1 - 1e-12))
     t = ts * np.arange(n + 1)
@@ -478,6 +556,7 @@ def simulate(
     observer: Any = None,
     measurement: MeasurementModel | None = None,
     state_source: Literal["true", "observer"] = "true",
+    progress: bool | Callable[[float, float], object] = False,
 ) -> SimulationResult:
     """Simulate the drillstring with impacts and wall contact.
 
@@ -504,6 +583,13 @@ def simulate(
         Sensor model of the two surface channels (default: ideal sensors).
     state_source : "true" or "observer"
         Where ``y[2:4]`` (bit speed, twist) come from.
+    progress : bool or callable, optional
+        True: a progress bar of the simulated time on stderr (tqdm, on a terminal); a
+        callable is called as ``progress(t, t_end)`` about ten times a second.  Either
+        way Ctrl-C then stops the run at its next step and returns what was integrated,
+        with status ``INTERRUPTED``, instead of raising ``KeyboardInterrupt`` (without
+        ``progress`` the compiled integration cannot be interrupted).  The run is the
+        same bit for bit with or without it.
 
     Returns
     -------
@@ -543,6 +629,10 @@ def simulate(
         raise bad_value("state_source", state_source, "'true' or 'observer'")
     if state_source == "observer" and observer is None:
         raise bad_value("state_source", state_source, "an observer when state_source = 'observer'")
+    if not (isinstance(progress, bool) or callable(progress)):
+        raise bad_value("progress", progress, "True, False or a callable progress(t, t_end)")
+    report = None if progress is True or progress is False else progress
+    meter = Progress(scenario.t_end, report) if progress is not False else None
     if controller is None:
         if drive is not None or observer is not None or measurement is not None:
             raise ConfigError(
@@ -550,7 +640,12 @@ def simulate(
                 "without one the table speed is prescribed"
             )
         sim = SegmentSimulator(params, scenario, options)
-        sim.advance(scenario.t_end)
+        sim.progress = meter
+        try:
+            sim.advance(scenario.t_end)
+        finally:
+            if meter is not None:
+                meter.close()
         return sim.result()
     drive = DriveParameters() if drive is None else drive
     measurement = MeasurementModel() if measurement is None else measurement
@@ -565,14 +660,20 @@ def simulate(
     u_log = np.full(n_s, np.nan)
     meas_hist = np.zeros((n_s, 2))
     law = getattr(controller, "discrete_law", None)
-    if law is not None and observer is None and state_source == "true":
-        result = _run_compiled_law(
-            sim, controller.discrete_law(), t_samples, noise, measurement, meas_hist, u_log
-        )
-    else:
-        result = _run_python_loop(
-            sim, controller, observer, state_source, t_samples, noise, measurement, meas_hist, u_log
-        )
+    try:
+        if law is not None and observer is None and state_source == "true":
+            sim.progress = meter
+            result = _run_compiled_law(
+                sim, controller.discrete_law(), t_samples, noise, measurement, meas_hist, u_log
+            )
+        else:
+            result = _run_python_loop(
+                sim, controller, observer, state_source, t_samples, noise, measurement,
+                meas_hist, u_log, meter,
+            )  # fmt: skip
+    finally:
+        if meter is not None:
+            meter.close()
     stats = getattr(controller, "stats", None)
     if stats is not None and callable(getattr(stats, "summary", None)):
         result.controller_stats.update(stats.summary())
@@ -593,14 +694,14 @@ def _run_compiled_law(
     sim.set_torque(float(law.u_initial))
     z = np.array(law.z_initial, dtype=float)
     t0 = _time.perf_counter()
-    sim.ev = hk.run_linear_law(
+    sim.ev = _run_kernel(sim, lambda: hk.run_linear_law(
         sim.y, sim.f, sim.ws, sim.wi, sim.model.packed, sim.opt, sim.atol, sim.rtolv,
         sim.out_t, sim.out_y, sim.out_mode, sim.out_u, sim.ev,
         t_samples, law.A, law.B, law.C, law.D, law.L, z, float(law.u_max), float(law.du_max),
         float(law.u_offset), float(law.sample_time),
         noise, measurement.bias, measurement.quantization, int(measurement.delay_samples),
         meas_hist, u_log,
-    )  # fmt: skip
+    ))  # fmt: skip
     sim.integration_seconds += _time.perf_counter() - t0
     return sim.result(
         {"time": t_samples, "motor_torque": u_log, "measured": meas_hist.T.copy(), "law_state": z}
@@ -617,6 +718,7 @@ def _run_python_loop(
     measurement: MeasurementModel,
     meas_hist: np.ndarray,
     u_log: np.ndarray,
+    meter: Progress | None = None,
 ) -> SimulationResult:
     # Per sample only what changes is computed: times and references are Python lists
     # made once (the same numbers as indexing the arrays), the plant state is read as
@@ -639,30 +741,39 @@ def _run_python_loop(
     if observer is not None:
         observer.reset()
     y = np.empty(4)
-    for k in range(n - 1):
-        tk = times[k]
-        _, _, _, _, phi, phi_dot, phi_d, omega_d = sim.y.tolist()
-        meas_hist[k] = measurement.apply(np.array([k_T * (phi_d - phi), omega_d]), noise[k])
-        m = meas_hist[k - delay if k >= delay else 0]
-        y[0], y[1] = m[0], m[1]
-        if observer is not None:
-            observer.step(tk, m.copy(), u_prev)
-            est[k] = (observer.bit_speed, observer.twist)
-        if from_observer:
-            y[2], y[3] = est[k]
-        else:
-            y[2], y[3] = phi_dot, phi_d - phi
-        u = float(step(tk, y.copy(), refs[k]))
-        if not math.isfinite(u):
-            raise ConfigError(
-                f"controller {type(controller).__name__} returned u = {u!r} at t = {tk:g} s; "
-                "expected a finite torque"
-            )
-        u_log[k] = u
-        u_prev = u
-        sim.advance(times[k + 1], torque=u)
-        if not sim.running:
-            break
+    next_report = 0.0
+    try:
+        for k in range(n - 1):
+            tk = times[k]
+            _, _, _, _, phi, phi_dot, phi_d, omega_d = sim.y.tolist()
+            meas_hist[k] = measurement.apply(np.array([k_T * (phi_d - phi), omega_d]), noise[k])
+            m = meas_hist[k - delay if k >= delay else 0]
+            y[0], y[1] = m[0], m[1]
+            if observer is not None:
+                observer.step(tk, m.copy(), u_prev)
+                est[k] = (observer.bit_speed, observer.twist)
+            if from_observer:
+                y[2], y[3] = est[k]
+            else:
+                y[2], y[3] = phi_dot, phi_d - phi
+            u = float(step(tk, y.copy(), refs[k]))
+            if not math.isfinite(u):
+                raise ConfigError(
+                    f"controller {type(controller).__name__} returned u = {u!r} at t = {tk:g} s; "
+                    "expected a finite torque"
+                )
+            u_log[k] = u
+            u_prev = u
+            sim.advance(times[k + 1], torque=u)
+            if not sim.running:
+                break
+            if meter is not None and k % 50 == 0 and _time.monotonic() >= next_report:
+                meter.update(times[k + 1])
+                next_report = _time.monotonic() + 0.1
+    except KeyboardInterrupt:
+        if meter is None:
+            raise
+        sim.wi[sim._hk.WI_STATUS] = sim._hk.ST_INTERRUPTED  # keep what was integrated
     log = {"time": t_samples, "motor_torque": u_log, "measured": meas_hist.T.copy()}
     if observer is not None:
         log["estimate"] = est.T.copy()

@@ -91,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
     from ..config import load_config
     from ..errors import ConfigError
     from ..measurement import MeasurementModel
+    from ..results import Status
     from ..simulate import Scenario, SimulationOptions, simulate
 
     if args.out:
@@ -128,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
         )
         kwargs["drive"] = cfg.drive
         kwargs["measurement"] = MeasurementModel.from_mapping(cfg.measurement)
+    # progress: a bar on a terminal, and Ctrl-C stops the run with what was integrated kept
+    kwargs["progress"] = True
     result = simulate(cfg.plant, scenario, options, **kwargs)  # type: ignore[arg-type]
     if args.out:
         if Path(args.out).suffix.lower() == ".nc":
@@ -158,5 +161,5 @@ def run(args: argparse.Namespace) -> int:
     if not result.status.success:
         # the outputs hold the partial run; the exit status says it is one
         print(f"drillctl simulate: warning: {result.status}", file=sys.stderr)
-        return 1
+        return 130 if result.status is Status.INTERRUPTED else 1
     return 0
