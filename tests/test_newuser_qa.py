@@ -14,28 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from _cli import EXAMPLE
+from _cli import cli_fails as _fails
 from drillctl.cli import main
 from drillctl.errors import ConfigError, DataError
 from drillctl.simulate import Scenario, SimulationOptions, simulate
-
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "estimate_example.csv"
-
-
-def _fails(capsys, argv: list[str], *needles: str) -> str:
-    """Run the CLI, expect exit 2 and a one-line message containing every needle."""
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse's own errors exit from parse_args
-        code = exc.code
-    out, err = capsys.readouterr()
-    assert code == 2, (out, err)
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert "Traceback" not in err
-    for needle in needles:
-        assert needle in lines[0], lines[0]
-    return lines[0]
-
 
 # ------------------------------------------------------------------ simulate: output paths
 
