@@ -566,3 +566,27 @@ def test_estimate_reads_the_csv_that_simulate_writes(capsys, tmp_path) -> None:
     rms = np.sqrt(np.mean((est[late, 1] - bit[late]) ** 2))
     assert rms < 0.05 * 9.0, rms
     _fails(capsys, [*argv, "--torque-unit", "kN*m"], "surface_torque", "[N m]", "--torque-unit")
+
+
+def test_sweep_where_every_case_fails_exits_nonzero(tmp_path, capsys) -> None:
+    """Before: `drillctl sweep` exited 0 although no case ran (every case failed)."""
+    out = tmp_path / "store.zarr"
+    argv = ["sweep", "--axis", "w0=6:7:2", "--t-end", "1", "--out", str(out), "--no-progress",
+            "--runner", "tests_failing_runner:run"]  # fmt: skip
+    import sys
+    import types
+
+    mod = types.ModuleType("tests_failing_runner")
+
+    def run(case):
+        raise RuntimeError("this runner always fails")
+
+    mod.run = run  # type: ignore[attr-defined]
+    sys.modules["tests_failing_runner"] = mod
+    try:
+        code = main(argv)
+    finally:
+        del sys.modules["tests_failing_runner"]
+    _, err = capsys.readouterr()
+    assert code == 1
+    assert "this runner always fails" in err

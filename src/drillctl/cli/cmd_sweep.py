@@ -184,4 +184,6 @@ def run(args: argparse.Namespace) -> int:
         )
         if summary.first_failure:
             print(f"first failure: {summary.first_failure}", file=sys.stderr)
-    return 0
+    # failed cases (the runner raised) are in the store with their messages and the first
+    # is printed; when every case run now failed, the exit status says so too
+    return 1 if summary.n_failed and not summary.n_ok else 0
