@@ -136,3 +136,19 @@ def test_registry_checks_its_arguments() -> None:
     )
     assert ctrl.sample_time == 0.01
     assert set(controller_keys("mpc")) >= {"horizon", "solver", "estimator"}
+
+
+def test_linear_law_names_only_the_non_finite_inputs() -> None:
+    """The error for a NaN/inf measurement names the bad channels with their values
+    (it printed the whole input vector, the reference included, under the wrong labels)."""
+    from drillctl.controllers import make_controller
+    from drillctl.errors import DataError
+    from drillctl.parameters import DrillstringParameters, DriveParameters
+
+    law = make_controller("pi", DrillstringParameters(), DriveParameters())
+    law.reset()
+    with pytest.raises(DataError) as info:
+        law.step(0.5, np.array([1.0, np.nan, 2.0, np.inf]), 9.0)
+    msg = str(info.value)
+    assert "drive_speed = nan" in msg and "twist = inf" in msg
+    assert "surface_torque" not in msg and "bit_speed" not in msg and "t = 0.5 s" in msg

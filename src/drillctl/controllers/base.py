@@ -178,11 +178,11 @@ class LinearLawController:
             ) from None
         if not np.all(np.isfinite(w)):
             bad = [
-                name
+                f"{name} = {float(v)!r}"
                 for name, v in zip(("r", *MEASUREMENT_LABELS), w, strict=True)
                 if not np.isfinite(v)
             ]
-            raise DataError(f"{', '.join(bad)} at t = {t:.6g} s: expected finite values, found {w}")
+            raise DataError(f"at t = {t:.6g} s: expected finite values, found {', '.join(bad)}")
         self._z, self._u = self._law.apply(self._z, w, self._u)
         return self._u
 
