@@ -590,3 +590,11 @@ def test_sweep_where_every_case_fails_exits_nonzero(tmp_path, capsys) -> None:
     _, err = capsys.readouterr()
     assert code == 1
     assert "this runner always fails" in err
+
+
+def test_stability_chart_refuses_a_non_netcdf_output_before_computing(capsys, tmp_path) -> None:
+    """Before: `--out chart.txt` wrote NetCDF under a .txt name."""
+    _fails(capsys, ["stability-chart", "--out", str(tmp_path / "chart.txt")], "--out", ".nc")
+    _fails(capsys, ["stability-chart", "--out", str(tmp_path / "c.nc"), "--plot",
+                    str(tmp_path / "c.xyz")], "plot")  # fmt: skip
+    assert not list(tmp_path.iterdir())

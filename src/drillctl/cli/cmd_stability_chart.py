@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 HELP = "write a linear (Floquet) stability chart over table speed as NetCDF, optionally a PNG"
 
@@ -54,6 +55,9 @@ def run(args: argparse.Namespace) -> int:
     for name in ("n_w0", "n_eps", "n_tf", "n_ff"):
         if getattr(args, name) < 2:
             raise bad_value("--" + name.replace("_", "-"), getattr(args, name), "at least 2")
+    # the chart is NetCDF (write_chart checks the directories and the figure type)
+    if Path(args.out).suffix.lower() != ".nc" and not Path(args.out).is_dir():
+        raise bad_value("--out", args.out, "a NetCDF file name ending in .nc")
     cfg = load_config(args.config)
     try:
         from tqdm import tqdm
