@@ -16,6 +16,11 @@ HELP = "simulate one run (prescribed table speed or a controller); write NetCDF/
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.epilog = (
+        "A progress bar shows on a terminal; Ctrl-C stops the run and still writes what was "
+        "integrated (status INTERRUPTED, exit status 130). Exit status 1: the run stopped "
+        "early for another reason (its outputs are written too)."
+    )
     p.add_argument("--w0", type=float, default=9.0, help="table speed ω0, rad/s (default 9)")
     p.add_argument("--wa", type=float, default=0.0, help="speed fluctuation amplitude ωa, rad/s")
     p.add_argument("--wr", type=float, default=0.0, help="speed fluctuation frequency ωr, rad/s")
