@@ -400,7 +400,7 @@ class SegmentSimulator:
             u = float(torque)
         except (TypeError, ValueError):
             u = math.nan
-        # a NaN torque makes every step fail its error test: the integrator never returns
+        # refused here with its name; the kernel itself would only end with NONFINITE
         if not math.isfinite(u):
             raise bad_value("torque", torque, "a finite motor torque in N·m")
         if u != self.ws[self._hk.WS_U]:
