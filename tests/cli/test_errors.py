@@ -34,6 +34,14 @@ def test_help_imports_no_heavy_library() -> None:
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert res.stdout.strip() == "[]", res.stdout
+    # nor the sweep engine, store and progress bar behind `drillctl sweep`'s parser
+    code = (
+        "import drillctl.cli, sys; drillctl.cli.build_parser(); "
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'tqdm' "
+        "or m in ('drillctl.sweep.engine', 'drillctl.sweep.store')))"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "[]", res.stdout
     code = "import sys; from drillctl.cli import main; sys.exit(main(['--help']))"
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
