@@ -420,7 +420,15 @@ def test_method_wave_reads_the_bit_of_a_long_string_through_its_waves(tmp_path, 
     out = tmp_path / "wave.csv"
     argv = ["estimate", str(rec), "--config", str(cfg), "--method", "wave"]
     assert main([*argv, "--lowpass", "20", "--out", str(out)]) == 0
-    assert "wave, pipe impedance" in capsys.readouterr().out
+    out_text, err = capsys.readouterr()
+    assert "wave, pipe impedance" in out_text and "warning" not in err
+    # a one-mode estimate of the same distributed string says what it cannot see
+    one_mode = ["--method", "filter", "--calibrate", "off", "--out", str(tmp_path / "f.csv")]
+    # (here the uncalibrated filter even runs away, and is refused as implausible)
+    assert main([*argv[:-2], *one_mode]) in (0, 2)
+    line = capsys.readouterr().err.strip().splitlines()[0]
+    assert line.startswith("drillctl estimate: warning: the [plant] pipe is distributed (")
+    assert "consider --method wave" in line
     with open(rec) as f:
         rows = csv.reader(f)
         head = next(rows)

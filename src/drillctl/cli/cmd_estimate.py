@@ -139,6 +139,18 @@ def run(args: argparse.Namespace) -> int:
         args.config, uses=("plant", "observer", "calibration", "drive"), user="drillctl estimate"
     )
     refuse_observer_sample_time(cfg.observer, "estimate")
+    if args.method != "wave" and cfg.plant.pipe_elements > 1:
+        import warnings
+
+        warnings.warn(
+            f"the [plant] pipe is distributed ({cfg.plant.pipe_elements} elements over "
+            f"{cfg.plant.pipe_length:g} m) but --method {args.method} fits one torsional "
+            "mode, which reads the pipe's waves as bit motion (19-28 % of the table speed on "
+            "the 3-km field string in stick-slip, against 1.6-2.8 % for --method wave: "
+            "studies/distributed_pipe); consider --method wave",
+            UserWarning,
+            stacklevel=1,
+        )
     options = ObserverOptions.from_mapping(dict(cfg.observer))
     bit_law = args.bit_law or (options.bit_torque if "bit_torque" in cfg.observer else "auto")
     calibration = Calibration.from_mapping(cfg.calibration) if cfg.calibration else None
