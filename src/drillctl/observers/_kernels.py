@@ -255,6 +255,34 @@ def _gate(x, P, H, R, z, gate, run0, run1, max_reject):  # pragma: no cover - co
 
 
 @njit(cache=True)
+def _measure(
+    k, x, P, z, H, R, gate, run0, run1, max_reject, xp, Pp, xf, Pf, flags, nis, nll
+):  # pragma: no cover - compiled  # fmt: skip
+    """The measurement half of a forward step, shared by every prediction model: stores the
+    prior (x, P) of sample k, gates the measurement z, flags what is missing or rejected,
+    updates with the rest and stores the posterior.  Returns (x, P, run0, run1)."""
+    xp[k] = x
+    Pp[k] = P
+    use0, use1, rej0, rej1, run0, run1 = _gate(x, P, H, R, z, gate, run0, run1, max_reject)
+    f = 0
+    if z[0] != z[0]:
+        f |= FLAG_TORQUE_MISSING
+    if z[1] != z[1]:
+        f |= FLAG_SPEED_MISSING
+    if rej0:
+        f |= FLAG_TORQUE_REJECTED
+    if rej1:
+        f |= FLAG_SPEED_REJECTED
+    flags[k] = f
+    x, P, dn, e, _ = _update_masked(x, P, H, R, z, use0, use1)
+    nll[k] = dn
+    nis[k] = e
+    xf[k] = x
+    Pf[k] = P
+    return x, P, run0, run1
+
+
+@njit(cache=True)
 def linear_forward(
     y, table_index, Fs, Gs, Qs, torque, H, R, x_prev, P_prev, first_is_prior, gate, max_reject,
     xp, Pp, xf, Pf, Fk, flags, nis, nll,
@@ -283,25 +311,9 @@ def linear_forward(
             Fk[k] = F
         else:
             Fk[k] = np.eye(x.shape[0])
-        xp[k] = x
-        Pp[k] = P
-        z = y[k]
-        use0, use1, rej0, rej1, run0, run1 = _gate(x, P, H, R, z, gate, run0, run1, max_reject)
-        f = 0
-        if z[0] != z[0]:
-            f |= FLAG_TORQUE_MISSING
-        if z[1] != z[1]:
-            f |= FLAG_SPEED_MISSING
-        if rej0:
-            f |= FLAG_TORQUE_REJECTED
-        if rej1:
-            f |= FLAG_SPEED_REJECTED
-        flags[k] = f
-        x, P, dn, e, _ = _update_masked(x, P, H, R, z, use0, use1)
-        nll[k] = dn
-        nis[k] = e
-        xf[k] = x
-        Pf[k] = P
+        x, P, run0, run1 = _measure(
+            k, x, P, y[k], H, R, gate, run0, run1, max_reject, xp, Pp, xf, Pf, flags, nis, nll
+        )
     return x, P
 
 
@@ -327,25 +339,9 @@ def angle_forward(
             Fk[k] = F
         else:
             Fk[k] = np.eye(x.shape[0])
-        xp[k] = x
-        Pp[k] = P
-        z = y[k]
-        use0, use1, rej0, rej1, run0, run1 = _gate(x, P, H, R, z, gate, run0, run1, max_reject)
-        f = 0
-        if z[0] != z[0]:
-            f |= FLAG_TORQUE_MISSING
-        if z[1] != z[1]:
-            f |= FLAG_SPEED_MISSING
-        if rej0:
-            f |= FLAG_TORQUE_REJECTED
-        if rej1:
-            f |= FLAG_SPEED_REJECTED
-        flags[k] = f
-        x, P, dn, e, _ = _update_masked(x, P, H, R, z, use0, use1)
-        nll[k] = dn
-        nis[k] = e
-        xf[k] = x
-        Pf[k] = P
+        x, P, run0, run1 = _measure(
+            k, x, P, y[k], H, R, gate, run0, run1, max_reject, xp, Pp, xf, Pf, flags, nis, nll
+        )
     return x, P
 
 
