@@ -15,7 +15,9 @@ rotation.  For each case it prints
   distributed runs interleaved so that the machine's drift hits both) with N elements and
   with the lumped string (N = 1, same bit law, same scenario), their ratio (issue 11:
   at most 15×), and the accepted steps and right-hand-side evaluations of both: the ratio
-  is (steps N / steps 1) × (cost of a step N / cost of a step 1);
+  is (steps N / steps 1) × (cost of a step N / cost of a step 1); and the mean step of
+  the N-element run times the chain's highest mode, h ω_max (DOP853 is stable on the
+  imaginary axis up to 5.96; ``benchmarks/chain_steps.py`` says what sets the step);
 * the plain scipy loop of the same N-element model
   (``drillctl.validation.distributed_loop``: NumPy ``string_rhs``, ``solve_ivp`` DOP853,
   the bit's stick and slip as terminal events) over the first ``--scipy-t-end`` seconds
@@ -42,6 +44,7 @@ import numpy as np
 import scipy
 
 from drillctl import _hybrid
+from drillctl.linear.distributed import torsional_chain_modes
 from drillctl.parameters import DrillstringParameters
 from drillctl.scenario import Scenario, SimulationOptions
 from drillctl.simulate import SegmentSimulator
@@ -108,7 +111,7 @@ def main() -> int:
             _hybrid.warm_up("advance", pipe=pipe, friction=friction)
     header = (
         f"{'case':<22} {'N=' + str(n):>9} {'lumped':>8} {'ratio':>7}   "
-        f"{'steps N / 1':>15} {'RHS N / 1':>17} {'us/step N / 1':>14}"
+        f"{'steps N / 1':>15} {'RHS N / 1':>17} {'us/step N / 1':>14} {'h w_max':>8}"
     )
     print(header)
     print("-" * len(header))
@@ -122,11 +125,12 @@ def main() -> int:
             per_step = [
                 t / (c["steps"] + c["rejected_steps"]) * 1e6 for t, c in ((tn, cn), (t1, c1))
             ]
+            hw = T / cn["steps"] * float(torsional_chain_modes(field).frequencies[-1])
             steps = f"{cn['steps']:>7}/{c1['steps']:<7}"
             rhs = f"{cn['rhs_evaluations']:>8}/{c1['rhs_evaluations']:<8}"
             print(
                 f"{law + ', ' + initial:<22} {tn * 1e3:7.1f}ms {t1 * 1e3:6.2f}ms {tn / t1:6.1f}x   "
-                f"{steps} {rhs} {per_step[0]:6.2f}/{per_step[1]:<5.2f}"
+                f"{steps} {rhs} {per_step[0]:6.2f}/{per_step[1]:<5.2f}  {hw:7.2f}"
             )
             results.append((law, initial, scen, field, tn, cn))
     print(f"\ntarget (issue 11): N = {n} at most 15x the lumped run")

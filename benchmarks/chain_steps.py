@@ -8,7 +8,9 @@ Run::
 
 For each case (bit law and start of ``bench_distributed.py``) it prints
 
-* the kernel's accepted and rejected steps per ``--window`` seconds, the mean step h and
+* the kernel's accepted and rejected steps per ``--window`` seconds (one ``advance`` per
+  window: in a chaotic case, e.g. the paper's law at N = 10, the run may differ from a
+  single call's, whose last bits differ), the mean step h and
   h ω_max, ω_max the chain's highest mode, against DOP853's stability limit on the
   imaginary axis (|R(iy)| ≤ 1 for y ≤ 5.96, from the tableau): a run far below the limit
   is limited by accuracy, one that hovers at it (with many rejections) by stability;
@@ -37,7 +39,7 @@ from scipy.integrate._ivp.rk import rk_step
 from scipy.linalg import eigh
 
 from drillctl.dynamics import string_rhs_nb
-from drillctl.linear.distributed import chain_matrices
+from drillctl.linear.distributed import chain_matrices, torsional_chain_modes
 from drillctl.parameters import DrillstringParameters
 from drillctl.scenario import Scenario, SimulationOptions
 from drillctl.simulate import SegmentSimulator
@@ -50,6 +52,31 @@ def imaginary_axis_limit() -> float:
     ys = np.linspace(1e-3, 10.0, 20_000)
     r = np.array([abs(1.0 + 1j * y * b @ np.linalg.solve(eye - 1j * y * a, ones)) for y in ys])
     return float(ys[np.argmax(r > 1.0 + 1e-12)])
+
+
+def check_tools(params: DrillstringParameters) -> str:
+    """Cross-checks of this script's pieces against independent ones (raises if off)."""
+    # |R(iy)| from the tableau against one step of scipy's rk_step on y' = i w y
+    w, h = 200.0, 0.02
+    K = np.empty((dop.N_STAGES + 1, 1), dtype=complex)
+    a, b, c = dop.A[: dop.N_STAGES, : dop.N_STAGES], dop.B, dop.C[: dop.N_STAGES]
+    y0 = np.ones(1, complex)
+    y1, _ = rk_step(lambda t, y: 1j * w * y, 0.0, y0, 1j * w * y0, h, a, b, c, K)
+    r = 1.0 + 1j * w * h * b @ np.linalg.solve(np.eye(dop.N_STAGES) - 1j * w * h * a,
+                                               np.ones(dop.N_STAGES))  # fmt: skip
+    assert abs(y1[0] - r) < 1e-12, (y1[0], r)
+    # the chain's modes against drillctl.linear.distributed.torsional_chain_modes
+    model = SegmentSimulator(params, Scenario(t_end=1.0)).model
+    w_here, vecs = chain_modes(model)
+    w_lib = torsional_chain_modes(params).frequencies
+    assert np.allclose(w_here, w_lib, rtol=1e-10), (w_here[:3], w_lib[:3])
+    # a pure mode k in the node speeds has its oscillation energy in mode k only
+    n, k = params.pipe_elements, params.pipe_elements // 2
+    x = np.zeros(8 + 2 * (n - 1))
+    x[8 + n - 1 :], x[5] = vecs[:-1, k], vecs[-1, k]
+    e = oscillation_energy(x[:, None], n, vecs, model.string.chain.node_inertias())[:, 0]
+    assert abs(e[k] - 1.0) < 1e-9 and np.sum(e) - e[k] < 1e-9, e
+    return f"checks: |R(iy)| = one scipy step, {n} chain modes = torsional_chain_modes, modal split"
 
 
 def chain_modes(model) -> tuple[np.ndarray, np.ndarray]:
@@ -190,6 +217,7 @@ def main() -> int:
         help="comma-separated law:start pairs",
     )
     args = ap.parse_args()
+    print(check_tools(DrillstringParameters(pipe_elements=args.elements)))
     print(f"DOP853 on the imaginary axis: |R(iy)| <= 1 up to y = {imaginary_axis_limit():.2f}")
     for case in args.cases.split(","):
         law, initial = case.split(":")
