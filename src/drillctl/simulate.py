@@ -10,9 +10,10 @@ Open loop (the paper): the table speed is prescribed, ``ω(t) = ω0 + ωa sin ω
 Closed loop: pass a ``controller`` (and optionally ``drive``, ``measurement``,
 ``observer``); the drive inertia is then turned by the motor torque the controller
 commands every ``controller.sample_time`` seconds, held in between (zero-order hold).
-A controller with ``discrete_law()`` runs inside the compiled integrator (fast path);
-any other controller, or any observer, runs in a Python loop over samples that calls
-the compiled segment advance (slow path, :class:`SegmentSimulator`).
+A controller with ``discrete_law()`` runs inside the compiled integrator (fast path),
+and so does an MPC with the compiled QP (``compiled_law()`` not None); any other
+controller, or any observer, runs in a Python loop over samples that calls the
+compiled segment advance (slow path, :class:`SegmentSimulator`).
 
 This module object is callable: ``drillctl.simulate(...)`` is :func:`simulate`.  What a
 run *is* (:class:`~drillctl.scenario.Scenario`, :class:`~drillctl.scenario.SimulationOptions`,
@@ -415,11 +416,18 @@ def simulate(
     u_log = np.full(n_s, np.nan)
     meas_hist = np.zeros((n_s, 2))
     law = getattr(controller, "discrete_law", None)
+    compiled_law = getattr(controller, "compiled_law", None)
+    in_kernel = observer is None and state_source == "true"
     try:
-        if law is not None and observer is None and state_source == "true":
+        if law is not None and in_kernel:
             sim.progress = meter
             result = _run_compiled_law(
                 sim, controller.discrete_law(), t_samples, noise, measurement, meas_hist, u_log
+            )
+        elif callable(compiled_law) and in_kernel and compiled_law() is not None:
+            sim.progress = meter
+            result = _run_compiled_mpc(
+                sim, controller, t_samples, noise, measurement, meas_hist, u_log
             )
         else:
             result = _run_python_loop(
@@ -552,6 +560,36 @@ def _run_compiled_law(
     return sim.result(
         {"time": t_samples, "motor_torque": u_log, "measured": meas_hist.T.copy(), "law_state": z}
     )
+
+
+def _run_compiled_mpc(
+    sim: SegmentSimulator,
+    controller: Any,
+    t_samples: np.ndarray,
+    noise: np.ndarray,
+    measurement: MeasurementModel,
+    meas_hist: np.ndarray,
+    u_log: np.ndarray,
+) -> SimulationResult:
+    """The closed loop of an MPC with the compiled QP (``MPCOptions(solver="compiled")``)
+    inside the kernel: the same commands as :func:`_run_python_loop` stepping it, bit
+    for bit (``tests/controllers/test_mpc_compiled.py``)."""
+    _warm_up("mpc_law", sim)
+    controller.reset()
+    law, state = controller.compiled_law()
+    n = t_samples.shape[0]
+    status = np.full(n, -1, dtype=np.int64)
+    iterations = np.zeros(n, dtype=np.int64)
+    t0 = _time.perf_counter()
+    _run_kernel(sim, lambda: sim.workspace.run_mpc_law(
+        t_samples, law=law, state=state, noise=noise, bias=measurement.bias,
+        quantization=measurement.quantization, delay=measurement.delay_samples,
+        measured=meas_hist, torque_log=u_log, status_log=status, iteration_log=iterations,
+    ))  # fmt: skip
+    sim.integration_seconds += _time.perf_counter() - t0
+    ran = status >= 0
+    controller.record_compiled_run(status[ran], iterations[ran])
+    return sim.result({"time": t_samples, "motor_torque": u_log, "measured": meas_hist.T.copy()})
 
 
 def _run_python_loop(

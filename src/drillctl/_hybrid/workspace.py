@@ -384,9 +384,50 @@ class Workspace:
             quantization, int(delay), measured, torque_log, *self._plant,
         )  # fmt: skip
 
+    def run_mpc_law(
+        self,
+        sample_times: np.ndarray,
+        *,
+        law: tuple[np.ndarray, ...],
+        state: tuple[np.ndarray, np.ndarray, np.ndarray],
+        noise: np.ndarray,
+        bias: np.ndarray,
+        quantization: np.ndarray,
+        delay: int,
+        measured: np.ndarray,
+        torque_log: np.ndarray,
+        status_log: np.ndarray,
+        iteration_log: np.ndarray,
+    ) -> None:
+        """Run the compiled MPC law sampled at ``sample_times`` inside the kernel
+        (:func:`~drillctl._hybrid.mpc_law.run_mpc_law`).
+
+        ``law`` and ``state = (z, U, sc)`` as ``MPCController.compiled_law()`` gives them
+        (the state is updated in place); the measurement arguments and logs as for
+        :meth:`run_linear_law`, plus each sample's QP status code and iteration count
+        (``status_log``, ``iteration_log``, int64 (n,)).
+        """
+        from . import mpc_law as _mpc_law
+
+        z, U, sc = state
+        self._ev = self._call(
+            _mpc_law.run_mpc_law, *self._args, self._ev, sample_times, law, z, U, sc, noise,
+            bias, quantization, int(delay), measured, torque_log, status_log, iteration_log,
+            *self._plant,
+        )  # fmt: skip
+
+
+def _dummy_mpc_law() -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """A one-move MPC law with the argument types of every real one (for :func:`warm_up`)."""
+    e = np.eye
+    law = (e(4), np.zeros(4), np.zeros((2, 4)), np.zeros((4, 2)), np.zeros((3, 2)),
+           np.zeros(4), np.zeros(4), np.zeros((1, 3)), np.zeros(3), e(1), np.ones((1, 2)),
+           np.array([1.0, 1.0, 10.0, 0.0]))  # fmt: skip
+    return law, (np.zeros(4), np.zeros(1), np.zeros(2))
+
 
 # --------------------------------------------------------------------------- warm-up
-KERNELS = ("advance", "linear_law")
+KERNELS = ("advance", "linear_law", "mpc_law")
 """The kernels :func:`warm_up` knows (the entry points with a cache entry); the install
 compiles each of them (``hatch_build.py``, the paper's lumped string)."""
 
@@ -396,7 +437,8 @@ _WARM: set[tuple[str, bool, bool]] = set()
 def warm_up(which: str = "advance", *, pipe: bool = False, friction: bool = False) -> None:
     """Compile (or load from the cache) a kernel before anything is timed.
 
-    ``which`` is ``"advance"`` or ``"linear_law"``; ``pipe`` and ``friction`` choose the
+    ``which`` is ``"advance"``, ``"linear_law"`` or ``"mpc_law"`` (the compiled MPC's
+    closed loop and its Python-called sample, ``mpc_step``); ``pipe`` and ``friction`` choose the
     specialisation (a distributed pipe, a friction bit law; the default is the paper's
     lumped string).  Runs a zero-length integration on a :class:`Workspace` (so with the
     argument types of every run of that kind); later calls pay no compilation.
@@ -421,6 +463,21 @@ def warm_up(which: str = "advance", *, pipe: bool = False, friction: bool = Fals
     work._load_first = True
     if which == "advance":
         work.advance(0.0)
+    elif which == "mpc_law":
+        from .mpc_law import mpc_step, new_mpc_work
+
+        law, mpc_state = _dummy_mpc_law()
+        work.run_mpc_law(
+            np.zeros(1), law=law, state=mpc_state, noise=np.zeros((1, 2)), bias=np.zeros(2),
+            quantization=np.zeros(2), delay=0, measured=np.zeros((1, 2)),
+            torque_log=np.zeros(1), status_log=np.zeros(1, np.int64),
+            iteration_log=np.zeros(1, np.int64),
+        )  # fmt: skip
+        if not (pipe or friction):  # the Python-called sample has one specialisation
+            args = (law, *mpc_state, np.zeros(4), 0.0, new_mpc_work(1, 2))
+            if work._load_first:
+                load_cached(mpc_step, args)
+            mpc_step(*args)
     else:
         work.run_linear_law(
             np.zeros(1), A=np.zeros((1, 1)), B=np.zeros((1, 5)), C=np.zeros(1), D=np.zeros(5),

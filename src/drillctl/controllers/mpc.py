@@ -63,8 +63,10 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = ["MPC_SOLVERS", "MPCController", "MPCOptions", "MPCStats"]
 
-MPC_SOLVERS = ("daqp", "osqp", "qpoases")
-"""casadi ``conic`` plugins the MPC accepts (all ship with the casadi 3.8 wheels)."""
+MPC_SOLVERS = ("daqp", "osqp", "qpoases", "compiled")
+"""QP solvers the MPC accepts: casadi ``conic`` plugins (all ship with the casadi 3.8
+wheels) and ``"compiled"``, drillctl's own active-set solver inside the numba kernel
+(:mod:`drillctl._hybrid.qp`), with which the whole closed loop runs compiled."""
 
 
 MPC_WEIGHT_KEYS = tuple(
@@ -87,8 +89,16 @@ class MPCOptions:
         Samples each move after the first is held for (move blocking): the
         prediction covers ``1 + (N − 1) move_block`` samples.  1: plain MPC, one move
         per sample.
-    solver : {"daqp", "osqp", "qpoases"}
-        casadi conic plugin.
+    solver : {"daqp", "osqp", "qpoases", "compiled"}
+        casadi conic plugin, or ``"compiled"``: the QP solved by drillctl's primal
+        active-set solver in the numba kernel (:mod:`drillctl._hybrid.qp`, the same
+        minimum as daqp to rounding), and :func:`~drillctl.simulate.simulate` runs the
+        whole closed loop compiled (no observer in the loop, true bit speed and twist).
+    max_iterations : int
+        Iteration limit of the ``"compiled"`` solver per QP (each iteration adds or
+        drops one constraint; the 40 constraints of the default problem take ≤ 60 from a
+        cold start).  At the limit the sample falls back to the LQR law clipped to the
+        limits and the status says so.
     estimator : {"state", "output"}
         Measurements of the disturbance estimator (see module docstring).
     weights : LQRWeights
@@ -107,11 +117,12 @@ class MPCOptions:
 
     horizon: int = 20
     move_block: int = 10
-    solver: Literal["daqp", "osqp", "qpoases"] = "daqp"
+    solver: Literal["daqp", "osqp", "qpoases", "compiled"] = "daqp"
     estimator: Literal["state", "output"] = "state"
     weights: LQRWeights = field(default_factory=LQRWeights)
     process_noise_torque: float = 1.0
     measurement_noise: tuple[float, float, float, float] = (50.0, 0.01, 0.01, 0.001)
+    max_iterations: int = 200
 
     def __post_init__(self) -> None:
         if not isinstance(self.horizon, int) or isinstance(self.horizon, bool) or self.horizon < 1:
@@ -121,6 +132,9 @@ class MPCOptions:
             raise bad_value("move_block", mb, "a whole number of samples >= 1")
         if self.solver not in MPC_SOLVERS:
             raise bad_value("solver", self.solver, f"one of {MPC_SOLVERS}")
+        mi = self.max_iterations
+        if not isinstance(mi, int) or isinstance(mi, bool) or mi < 1:
+            raise bad_value("max_iterations", mi, "a whole number of QP iterations >= 1")
         if self.estimator not in ("state", "output"):
             raise bad_value("estimator", self.estimator, "'state' (y[1:4]) or 'output' (y[0:2])")
         if not isinstance(self.weights, LQRWeights):
@@ -147,27 +161,33 @@ class MPCStats:
     solve_time: list[float] = field(default_factory=list)  # s, wall time of each QP evaluation
     status: list[str] = field(default_factory=list)
     success: list[bool] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)  # of the "compiled" solver
+    """Active-set iterations of each QP (``solver = "compiled"``; empty otherwise).  In
+    the compiled closed loop no per-solve time is taken (``solve_time`` stays empty;
+    the run's ``integration_seconds`` holds the QPs)."""
 
     @property
     def n_solves(self) -> int:
-        return len(self.solve_time)
+        return len(self.status)
 
     @property
     def n_failures(self) -> int:
         return int(sum(not s for s in self.success))
 
     def summary(self) -> dict[str, float | int]:
-        """``n_solves``, ``n_failures``, solve time ``median``, ``p99``, ``max`` (s)."""
+        """``n_solves``, ``n_failures``, solve time ``median``, ``p99``, ``max`` (s) when
+        timed, QP iterations ``median``, ``max`` when counted (the compiled solver)."""
+        out: dict[str, float | int] = {"n_solves": self.n_solves, "n_failures": self.n_failures}
         t = np.asarray(self.solve_time, dtype=float)
-        if t.size == 0:
-            return {"n_solves": 0, "n_failures": 0}
-        return {
-            "n_solves": int(t.size),
-            "n_failures": self.n_failures,
-            "solve_time_median": float(np.median(t)),
-            "solve_time_p99": float(np.percentile(t, 99)),
-            "solve_time_max": float(t.max()),
-        }
+        if t.size:
+            out["solve_time_median"] = float(np.median(t))
+            out["solve_time_p99"] = float(np.percentile(t, 99))
+            out["solve_time_max"] = float(t.max())
+        if self.iterations:
+            it = np.asarray(self.iterations)
+            out["qp_iterations_median"] = float(np.median(it))
+            out["qp_iterations_max"] = int(it.max())
+        return out
 
 
 class MPCController:
@@ -250,7 +270,8 @@ class MPCController:
         self._F = (GE.T @ Qbar @ Phi) / R  # g = F δx_0
         # rate constraints between consecutive moves (a move changes in one sample)
         self._Acon = np.eye(N) - np.eye(N, k=-1)
-        self._solver = self._build_solver(N)
+        self._compiled = opts.solver == "compiled"
+        self._solver: Any = None if self._compiled else self._build_solver(N)
 
         # Estimator on z = [x; d]: z⁺ = Az z + Bz u, measurement rows of [τ_s, ω_d, ω, θ]
         Az = np.zeros((n + 1, n + 1))
@@ -271,7 +292,10 @@ class MPCController:
         Lk, _, _ = control.dlqe(Az, Gz, Cz, np.array([[opts.process_noise_torque**2]]), Vn)
         self._Az, self._Bz, self._Cz, self._Lk = Az, Bz, Cz, np.asarray(Lk, dtype=float)
         self._meas = slice(rows[0], rows[-1] + 1)  # the rows are consecutive: y[1:4] or y[0:2]
-        self._bind_qp_buffers()
+        if self._compiled:
+            self._build_compiled_law()
+        else:
+            self._bind_qp_buffers()
         self.stats = MPCStats()
         self.reset()
 
@@ -304,6 +328,27 @@ class MPCController:
                 f"casadi conic plugin {self.options.solver!r} could not be built: {exc}; "
                 f"try solver = one of {MPC_SOLVERS}"
             ) from None
+
+    def _build_compiled_law(self) -> None:
+        """The arrays of the compiled law (:mod:`drillctl._hybrid.mpc_law`) and its work
+        arrays.  The first sample's least-squares start is the pseudo-inverse of the
+        measured rows (``lstsq`` of the casadi path, to rounding)."""
+        from .._hybrid.mpc_law import new_mpc_work
+        from .._hybrid.qp import qp_factor
+
+        L, V = qp_factor(self._H)
+        par = np.array(
+            [self.u_max, self.du_max, float(self.options.max_iterations), self._meas_rows[0]]
+        )
+        c = np.ascontiguousarray
+        self._law = tuple(
+            c(a, dtype=float)
+            for a in (
+                self._Az, self._Bz, self._Cz, self._Lk, np.linalg.pinv(self._Cz[:, :3]),
+                self._target_r, self._target_d, self._F, self.K, L, V, par,
+            )
+        )  # fmt: skip
+        self._work = new_mpc_work(self.options.horizon, len(self._meas_rows))
 
     def _bind_qp_buffers(self) -> None:
         """Preallocate the QP's inputs and outputs and bind them to a casadi FunctionBuffer.
@@ -347,12 +392,14 @@ class MPCController:
         # The buffer holds raw pointers into this object's arrays: not picklable, and a
         # copy must evaluate on its own arrays.  The casadi Function itself pickles.
         state = self.__dict__.copy()
-        del state["_qp"], state["_qp_eval"]
+        if not self._compiled:
+            del state["_qp"], state["_qp_eval"]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._attach_qp_buffer()
+        if not self._compiled:
+            self._attach_qp_buffer()
 
     # ------------------------------------------------------------------ protocol
     def reset(self) -> None:
@@ -360,6 +407,7 @@ class MPCController:
         self._z = np.zeros(4)
         self._u = 0.0
         self._U = np.zeros(self.options.horizon)
+        self._sc = np.zeros(2)  # compiled law: [previous command, started]
         self._lam_a = np.zeros(self.options.horizon)
         self._lam_x = np.zeros(self.options.horizon)
         self._started = False
@@ -401,6 +449,8 @@ class MPCController:
 
     def step(self, t: float, y: np.ndarray, r: float) -> float:
         """One sample: update the estimate with y, solve the QP, return the motor torque (N·m)."""
+        if self._compiled:
+            return self._step_compiled(np.asarray(y, dtype=float), float(r))
         self._update_estimate(np.asarray(y, dtype=float))
         z, s, dx0, q = self._z, self._s, self._dx0, self._qp_in
         # targets (x_s, u_s) = s[:3], s[3] at (r, d̂), as in :meth:`targets`
@@ -449,6 +499,49 @@ class MPCController:
         u = min(max(u, self._u - self.du_max), self._u + self.du_max)
         self._u = u
         return u
+
+    def _step_compiled(self, y: np.ndarray, r: float) -> float:
+        from .._hybrid.mpc_law import mpc_step
+
+        if y.shape != (4,):
+            raise DataError(
+                f"y: expected {len(MEASUREMENT_LABELS)} measurements {MEASUREMENT_LABELS}, "
+                f"found shape {y.shape}"
+            )
+        t0 = time.perf_counter()
+        u, status, iterations = mpc_step(self._law, self._z, self._U, self._sc, y, r, self._work)
+        self.stats.solve_time.append(time.perf_counter() - t0)
+        self._record(np.array([status]), np.array([iterations]))
+        self._u = u
+        self._started = True
+        return float(u)
+
+    def _record(self, status: np.ndarray, iterations: np.ndarray) -> None:
+        from .._hybrid.qp import QP_OPTIMAL, QP_STATUS_TEXT
+
+        st = self.stats
+        st.status.extend(QP_STATUS_TEXT[int(c)] for c in status)
+        st.success.extend((status == QP_OPTIMAL).tolist())
+        st.iterations.extend(iterations.tolist())
+        if status.size:
+            self.last_status = st.status[-1]
+
+    def compiled_law(self) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]] | None:
+        """``(law, state)`` of the compiled law (:mod:`drillctl._hybrid.mpc_law`) when
+        ``solver = "compiled"``, else None; ``state = (z, U, sc)`` are this controller's
+        own arrays, which the compiled loop updates in place (after :meth:`reset`).
+        :func:`~drillctl.simulate.simulate` then runs the whole closed loop compiled and
+        records each sample's status with :meth:`record_compiled_run`."""
+        if not self._compiled:
+            return None
+        return self._law, (self._z, self._U, self._sc)
+
+    def record_compiled_run(self, status: np.ndarray, iterations: np.ndarray) -> None:
+        """Add the QP status codes and iteration counts of the samples a compiled loop ran
+        to :attr:`stats`, and take its last command as the previous one."""
+        self._record(np.asarray(status), np.asarray(iterations))
+        self._u = float(self._sc[0])
+        self._started = bool(self._sc[1])
 
     def unconstrained_statespace(self) -> control.StateSpace:
         """The law with no constraint active, as a discrete python-control system.
