@@ -3,14 +3,15 @@
 Run as a script (nothing is asserted; the machine's load changes absolute numbers,
 the ratios less so)::
 
-    python benchmarks/bench_mpc.py [--steps 3000] [--solvers daqp,osqp] [--horizons 10,20,40]
-                                   [--run-t-end 100] [--run-repeat 3]
+    python benchmarks/bench_mpc.py [--steps 3000] [--solvers daqp,osqp,compiled]
+                                   [--horizons 10,20,40] [--run-t-end 100] [--run-repeat 3]
 
 Each case steps :class:`drillctl.controllers.MPCController` in closed loop with the
 ZOH-sampled linear torsional model (the MPC's own prediction model), starting from
 rest against the mean bit torque, so the torque and rate limits are active during
 the first seconds and inactive afterwards.  Reported per case: median and 99th
-percentile of the QP call (``mpc.stats``, wall time) and of the whole ``step``
+percentile of the QP call (``mpc.stats``, wall time; for ``compiled`` the whole compiled
+sample — estimator, targets and QP — called from Python) and of the whole ``step``
 (estimator, targets, QP, bookkeeping), as times and as fractions of the 10 ms sample
 time; and the step's thread CPU time, which leaves out the time the process was
 descheduled — on a loaded machine the wall-time p99 is mostly that.
@@ -20,13 +21,15 @@ runs) and a dense ``numpy.linalg.solve`` of the unconstrained QP of the same siz
 Target: median QP time < 2 ms.
 
 Whole run (``--run-t-end`` s, 0 skips it): :func:`drillctl.simulate.simulate` of the
-hybrid plant from rest at ω0 = 9 rad/s with the default MPC (Python sample loop) and
-with the LQR controller (its law runs inside the compiled integrator), best of
-``--run-repeat`` runs each after a warm-up run (numba compile, casadi plugin load).
-Reported: wall and process-CPU time of each, their ratio (MPC / compiled LQR), and the
-MPC run split into the QP calls (``mpc.stats``), the integration
-(``result.integration_seconds``) and the rest (estimator, targets, solver status, the
-Python loop).
+hybrid plant from rest at ω0 = 9 rad/s with the MPC on daqp (Python sample loop), the
+MPC with ``solver = "compiled"`` (QP and law inside the compiled integrator) and the
+LQR controller (its law inside the compiled integrator), best of ``--run-repeat`` runs
+each after a warm-up run (numba compile, casadi plugin load), all in this process.
+Reported: wall and process-CPU time of each, the ratios (each MPC / compiled LQR, daqp
+MPC / compiled MPC), the daqp run split into the QP calls (``mpc.stats``), the
+integration (``result.integration_seconds``) and the rest (estimator, targets, solver
+status, the Python loop), the compiled run's QP iterations, and the largest difference
+of the two MPC runs' torque commands (N·m).
 """
 
 from __future__ import annotations
@@ -75,18 +78,22 @@ def _whole_run(make, t_end: float, repeat: int, params, drive) -> dict[str, floa
         row = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0}
         row["integration_s"] = res.integration_seconds
         stats = getattr(ctl, "stats", None)
-        if stats is not None:
+        if stats is not None and stats.solve_time:
             row["qp_s"] = float(np.sum(stats.solve_time))
             row["rest_s"] = row["wall_s"] - row["qp_s"] - row["integration_s"]
+        if stats is not None:
+            row.update({k: v for k, v in stats.summary().items() if "iterations" in k})
+            row["n_failures"] = stats.n_failures
         if not best or row["cpu_s"] < best["cpu_s"]:
             best = row
+            best["_u"] = res.controller_log["motor_torque"][:-1]  # type: ignore[assignment]
     return best
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=3000)
-    ap.add_argument("--solvers", default="daqp,osqp")
+    ap.add_argument("--solvers", default="daqp,osqp,compiled")
     ap.add_argument("--horizons", default="10,20,40")
     ap.add_argument("--run-t-end", type=float, default=100.0, help="whole-run length (s); 0: skip")
     ap.add_argument("--run-repeat", type=int, default=3)
@@ -136,24 +143,41 @@ def main() -> None:
                 flush=True,
             )
     if args.run_t_end > 0:
+        te, rep = args.run_t_end, args.run_repeat
         mpc_run = _whole_run(
-            lambda: MPCController(params, drive), args.run_t_end, args.run_repeat, params, drive
+            lambda: MPCController(params, drive, MPCOptions(solver="daqp")), te, rep, params, drive
         )
-        lqr_run = _whole_run(
-            lambda: LQRController(params, drive), args.run_t_end, args.run_repeat, params, drive
-        )
-        ratio = {k: mpc_run[k] / lqr_run[k] for k in ("wall_s", "cpu_s")}
-        results[f"whole run {args.run_t_end:g} s"] = {
+        cmpc_run = _whole_run(
+            lambda: MPCController(params, drive, MPCOptions(solver="compiled")),
+            te, rep, params, drive,
+        )  # fmt: skip
+        lqr_run = _whole_run(lambda: LQRController(params, drive), te, rep, params, drive)
+        du = float(np.max(np.abs(mpc_run.pop("_u") - cmpc_run.pop("_u"))))  # type: ignore[operator]
+        lqr_run.pop("_u")
+        keys = ("wall_s", "cpu_s")
+        ratio = {k: mpc_run[k] / lqr_run[k] for k in keys}
+        cratio = {k: cmpc_run[k] / lqr_run[k] for k in keys}
+        speedup = {k: mpc_run[k] / cmpc_run[k] for k in keys}
+        results[f"whole run {te:g} s"] = {
             "mpc": mpc_run,
+            "mpc_compiled": cmpc_run,
             "lqr_compiled": lqr_run,
             "mpc_over_lqr": ratio,
+            "mpc_compiled_over_lqr": cratio,
+            "mpc_over_mpc_compiled": speedup,
+            "max_torque_difference_Nm": du,
         }
         print(
-            f"whole {args.run_t_end:g}-s run: MPC {mpc_run['wall_s']:.2f} s wall "
-            f"({mpc_run['cpu_s']:.2f} s CPU; QP {mpc_run['qp_s']:.2f} s, integration "
-            f"{mpc_run['integration_s']:.2f} s, rest {mpc_run['rest_s']:.2f} s), compiled LQR "
-            f"{lqr_run['wall_s']:.2f} s wall ({lqr_run['cpu_s']:.2f} s CPU): "
-            f"MPC / LQR = {ratio['wall_s']:.1f} (wall), {ratio['cpu_s']:.1f} (CPU)",
+            f"whole {te:g}-s run: MPC/daqp {mpc_run['wall_s']:.3f} s wall "
+            f"({mpc_run['cpu_s']:.3f} s CPU; QP {mpc_run['qp_s']:.3f} s, integration "
+            f"{mpc_run['integration_s']:.3f} s, rest {mpc_run['rest_s']:.3f} s), compiled MPC "
+            f"{cmpc_run['wall_s']:.3f} s wall ({cmpc_run['cpu_s']:.3f} s CPU, QP iterations "
+            f"median {cmpc_run['qp_iterations_median']:g}, max {cmpc_run['qp_iterations_max']}), "
+            f"compiled LQR {lqr_run['wall_s']:.3f} s wall ({lqr_run['cpu_s']:.3f} s CPU)\n"
+            f"  MPC/daqp / LQR = {ratio['wall_s']:.1f} (wall), {ratio['cpu_s']:.1f} (CPU); "
+            f"compiled MPC / LQR = {cratio['wall_s']:.2f} (wall), {cratio['cpu_s']:.2f} (CPU); "
+            f"MPC/daqp / compiled MPC = {speedup['wall_s']:.1f} (wall), "
+            f"{speedup['cpu_s']:.1f} (CPU); largest torque difference {du:.3g} N·m",
             flush=True,
         )
     print(json.dumps(results, indent=2))

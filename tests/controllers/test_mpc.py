@@ -33,7 +33,8 @@ def _y(x: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize(
-    ("horizon", "solver"), [(1, "daqp"), (8, "daqp"), (40, "daqp"), (8, "osqp")]
+    ("horizon", "solver"),
+    [(1, "daqp"), (8, "daqp"), (40, "daqp"), (8, "osqp"), (1, "compiled"), (40, "compiled")],
 )
 def test_unconstrained_mpc_equals_lqr(horizon: int, solver: str) -> None:
     """With the Riccati terminal cost the first move is the infinite-horizon LQR law
@@ -130,6 +131,9 @@ def test_bad_options_are_config_errors() -> None:
         MPCOptions(estimator="magic")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="measurement_noise"):
         MPCOptions(measurement_noise=(1.0, 2.0))  # type: ignore[arg-type]
+    for bad in (0, 2.5, True):
+        with pytest.raises(ConfigError, match="max_iterations"):
+            MPCOptions(max_iterations=bad)  # type: ignore[arg-type]
 
 
 class _Recorder:
@@ -240,13 +244,14 @@ def test_measurement_vector_of_the_wrong_length_is_a_data_error() -> None:
         mpc.step(0.0, np.array([1.0, 9.0, 9.0]), 9.0)
 
 
-def test_a_copy_continues_exactly_like_the_original() -> None:
+@pytest.mark.parametrize("solver", ["daqp", "compiled"])
+def test_a_copy_continues_exactly_like_the_original(solver: str) -> None:
     """Pickling and deep copies (sweep workers, user code) keep the estimate, the warm
     start and the last command, and give the copy its own solver buffers: stepping
     one copy does not change what another computes."""
     rng = np.random.default_rng(3)
     ys = [_y(rng.normal([2.0, 9.0, 9.0], [1.0, 2.0, 3.0])) for _ in range(20)]
-    mpc = MPCController(PARAMS, DRIVE, MPCOptions(horizon=10))
+    mpc = MPCController(PARAMS, DRIVE, MPCOptions(horizon=10, solver=solver))  # type: ignore[arg-type]
     for k in range(10):
         mpc.step(0.01 * k, ys[k], 9.0)
     twin = pickle.loads(pickle.dumps(mpc))

@@ -60,12 +60,14 @@ QP_OPTIMAL = 0
 QP_MAX_ITER = 1
 QP_INFEASIBLE = 2
 QP_STATUS_TEXT = {
-    QP_OPTIMAL: "optimal",
-    QP_MAX_ITER: "iteration limit reached (the LQR law clipped to the limits was applied)",
-    QP_INFEASIBLE: "no feasible start (bounds cross or are not finite; the LQR law clipped "
-    "to the limits was applied)",
+    QP_OPTIMAL: "SOLVER_RET_SUCCESS (optimal)",
+    QP_MAX_ITER: "SOLVER_RET_LIMITED (iteration limit: the LQR law clipped to the limits was "
+    "applied; raise max_iterations)",
+    QP_INFEASIBLE: "SOLVER_RET_INFEASIBLE (no feasible start: bounds cross or are NaN; the "
+    "LQR law clipped to the limits was applied)",
 }
-"""Text of the status codes of :func:`solve_qp` (what ``MPCStats.status`` records)."""
+"""Text of the status codes of :func:`solve_qp` (what ``MPCStats.status`` records), led by
+casadi's unified return status as the casadi solvers' are."""
 
 _TOL_PRIMAL = 1e-11
 """Feasibility tolerance relative to the largest bound (N·m)."""

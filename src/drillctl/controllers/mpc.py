@@ -117,7 +117,7 @@ class MPCOptions:
 
     horizon: int = 20
     move_block: int = 10
-    solver: Literal["daqp", "osqp", "qpoases", "compiled"] = "daqp"
+    solver: Literal["daqp", "osqp", "qpoases", "compiled"] = "compiled"
     estimator: Literal["state", "output"] = "state"
     weights: LQRWeights = field(default_factory=LQRWeights)
     process_noise_torque: float = 1.0
@@ -333,6 +333,7 @@ class MPCController:
         """The arrays of the compiled law (:mod:`drillctl._hybrid.mpc_law`) and its work
         arrays.  The first sample's least-squares start is the pseudo-inverse of the
         measured rows (``lstsq`` of the casadi path, to rounding)."""
+        from .._hybrid.jit import load_cached
         from .._hybrid.mpc_law import new_mpc_work
         from .._hybrid.qp import qp_factor
 
@@ -348,7 +349,10 @@ class MPCController:
                 self._target_r, self._target_d, self._F, self.K, L, V, par,
             )
         )  # fmt: skip
-        self._work = new_mpc_work(self.options.horizon, len(self._meas_rows))
+        sizes = (self.options.horizon, len(self._meas_rows))
+        load_cached(new_mpc_work, sizes)  # without numba's compiler set-up when cached
+        self._work = new_mpc_work(*sizes)
+        self._step_loaded = False
 
     def _bind_qp_buffers(self) -> None:
         """Preallocate the QP's inputs and outputs and bind them to a casadi FunctionBuffer.
@@ -501,6 +505,7 @@ class MPCController:
         return u
 
     def _step_compiled(self, y: np.ndarray, r: float) -> float:
+        from .._hybrid.jit import load_cached
         from .._hybrid.mpc_law import mpc_step
 
         if y.shape != (4,):
@@ -508,8 +513,12 @@ class MPCController:
                 f"y: expected {len(MEASUREMENT_LABELS)} measurements {MEASUREMENT_LABELS}, "
                 f"found shape {y.shape}"
             )
+        args = (self._law, self._z, self._U, self._sc, y, r, self._work)
+        if not self._step_loaded:
+            load_cached(mpc_step, args)
+            self._step_loaded = True
         t0 = time.perf_counter()
-        u, status, iterations = mpc_step(self._law, self._z, self._U, self._sc, y, r, self._work)
+        u, status, iterations = mpc_step(*args)
         self.stats.solve_time.append(time.perf_counter() - t0)
         self._record(np.array([status]), np.array([iterations]))
         self._u = u
