@@ -7,7 +7,8 @@ are there before the first command:
 
 * ``pip install .`` (a wheel): the package is copied to a scratch directory, compiled
   there, and the cache files of the kernel's entry points (``drillctl._hybrid.KERNELS``:
-  ``loop.advance``, ``linear_law.run_linear_law``) and its source stamp go into the
+  ``loop.advance``, ``linear_law.run_linear_law``, ``mpc_law.run_mpc_law`` and
+  ``mpc_law.mpc_step``) and its source stamp go into the
   wheel next to the sources (``drillctl/_hybrid/__pycache__``).  Valid entries already in the source
   tree (from an editable install or a test run) are copied first and only loaded, so a
   second build does not compile again.

@@ -6,14 +6,14 @@ Run::
     python benchmarks/reference_runs.py --compare before.json    # on the new code
 
 The robustness grid (``benchmarks/robustness_grid.py``) covers the open-loop kernel;
-these runs cover what it does not: each controller (compiled linear laws and the
-Python-stepped MPC), an observer in the loop, measurement noise, bias, quantization and
-delay, a fluctuating reference, runs that end early (guards), ``SegmentSimulator`` with
-torques set from Python, and an estimate of a recorded file.  Each run's digest is a
-SHA-1 of its time, states, contact states, motor torque, event log, counters and
-controller log; ``--compare`` prints which runs differ and, for those, the largest
-relative state difference (the way to show agreement to tolerance when the arithmetic
-order had to change).  Not a test: nothing here is timed.
+these runs cover what it does not: each controller (compiled linear laws, the compiled
+MPC and the Python-stepped casadi/daqp MPC), an observer in the loop, measurement noise,
+bias, quantization and delay, a fluctuating reference, runs that end early (guards),
+``SegmentSimulator`` with torques set from Python, and an estimate of a recorded file.
+Each run's digest is a SHA-1 of its time, states, contact states, motor torque, event
+log, counters and controller log; ``--compare`` prints which runs differ and, for those,
+the largest relative state difference (the way to show agreement to tolerance when the
+arithmetic order had to change).  Not a test: nothing here is timed.
 """
 
 from __future__ import annotations
@@ -143,11 +143,14 @@ def runs() -> dict[str, Any]:
 
     out["cl_tf_fluctuating"] = fluctuating
 
-    def mpc() -> Any:
-        c = make_controller("mpc", P(), drive)
+    def mpc(table: Any = None) -> Any:
+        c = make_controller("mpc", P(), drive, table)
         return sim.simulate(P(), Scenario(table_speed=9.0, t_end=20.0), drive=drive, controller=c)
 
     out["cl_mpc"] = mpc
+    # the casadi/daqp MPC in the Python sample loop (cl_mpc until the compiled QP became
+    # the default: its digest is that run's)
+    out["cl_mpc_daqp"] = lambda: mpc({"mpc": {"solver": "daqp"}})
 
     def observer_loop() -> Any:
         from drillctl.observers import make_observer

@@ -30,17 +30,30 @@ Problem (one QP per sample, built once)
     which the blocked default does not (``tests/test_controllers_mpc.py``).
 
     The states are condensed out: the QP has N variables, a fixed Hessian, N bounds
-    and N rate constraints; it is a casadi ``conic`` (default plugin ``daqp``, a dual
-    active-set solver; ``osqp`` and ``qpoases`` are also accepted — qpOASES prints
-    its licence banner once when the plugin loads), called with the shifted previous
-    solution as the initial guess (used by the plugins that warm start).  It is
-    evaluated through a casadi ``FunctionBuffer`` bound to preallocated arrays (``H``
-    and ``A`` written once): a dict call would convert every argument to a ``DM`` and
-    back, several times the cost of the solve (``benchmarks/bench_mpc.py``).
+    and N rate constraints, warm-started with the shifted previous solution.
 
-Each step records the solver status and wall time in :attr:`MPCController.stats`;
-``last_status`` holds the latest status.  If the solver fails the command falls
-back to the LQR law clipped to the limits (and the failure is recorded).
+Solvers (``MPCOptions.solver``)
+    ``"compiled"`` (default): drillctl's primal active-set solver in the numba kernel
+    (:mod:`drillctl._hybrid.qp`; exact minimum of its final working set, the same as
+    daqp's to rounding), and the whole sample — estimator, targets, QP, fallback,
+    clip — in :mod:`drillctl._hybrid.mpc_law`.  :func:`~drillctl.simulate.simulate`
+    then runs the closed loop inside the compiled integrator (:meth:`compiled_law`),
+    the commands bit for bit those of stepping :meth:`step` from Python; the first
+    sample's least-squares start uses the pseudo-inverse of the measured rows.
+
+    A casadi ``conic`` (plugin ``daqp``, a dual active-set solver; ``osqp`` and
+    ``qpoases`` — qpOASES prints its licence banner once when the plugin loads),
+    stepped from Python, called with the shifted previous solution as the initial
+    guess (used by the plugins that warm start).  It is evaluated through a casadi
+    ``FunctionBuffer`` bound to preallocated arrays (``H`` and ``A`` written once): a
+    dict call would convert every argument to a ``DM`` and back, several times the cost
+    of the solve (``benchmarks/bench_mpc.py``).
+
+Each step records the solver status in :attr:`MPCController.stats` (and its wall time
+when stepped from Python, the active-set iterations of the compiled solver);
+``last_status`` holds the latest status.  If the solver fails (for the compiled solver:
+its iteration limit ``max_iterations``) the command falls back to the LQR law clipped
+to the limits (and the failure is recorded).
 """
 
 from __future__ import annotations
@@ -529,8 +542,9 @@ class MPCController:
         from .._hybrid.qp import QP_OPTIMAL, QP_STATUS_TEXT
 
         st = self.stats
-        st.status.extend(QP_STATUS_TEXT[int(c)] for c in status)
-        st.success.extend((status == QP_OPTIMAL).tolist())
+        codes = status.tolist()
+        st.status.extend(map(QP_STATUS_TEXT.__getitem__, codes))
+        st.success.extend(c == QP_OPTIMAL for c in codes)
         st.iterations.extend(iterations.tolist())
         if status.size:
             self.last_status = st.status[-1]

@@ -196,7 +196,9 @@ def make_controller(
     Controller
         ``pi``, ``stiff-pi``, ``softspeed``, ``torque-feedback``, ``ztorque``, ``lqr`` are
         :class:`~.base.LinearLawController` (``discrete_law()``, ``as_statespace()``);
-        ``mpc`` is a Python-stepped :class:`~.mpc.MPCController`.
+        ``mpc`` is an :class:`~.mpc.MPCController` (by default with the compiled QP,
+        ``compiled_law()``, run inside the compiled loop; with a casadi solver stepped
+        from Python).
     """
     if not isinstance(name, str):
         raise ConfigError(f"controller = {name!r}: expected one of {', '.join(CONTROLLER_NAMES)}")
