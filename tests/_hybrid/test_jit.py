@@ -39,7 +39,7 @@ def test_only_the_entry_points_are_cached_and_callable_from_python() -> None:
     """Internal functions get no Python wrapper and no cache entry of their own (their
     code is in the entry points'); the step loop and what it calls are compiled without
     reference counting."""
-    entry = {"advance", "run_linear_law"}
+    entry = {"advance", "run_linear_law", "run_mpc_law", "mpc_step", "new_mpc_work", "solve_qp"}
     seen = set()
     for mod in _kernel_modules():
         for name, value in vars(mod).items():
@@ -55,6 +55,10 @@ def test_only_the_entry_points_are_cached_and_callable_from_python() -> None:
                 assert opts.get("no_cpython_wrapper") and opts.get("no_cfunc_wrapper"), name
     assert entry <= seen
     assert _hybrid.loop.integrate.targetoptions.get("_nrt") is False
+    from drillctl._hybrid import mpc_law, qp
+
+    assert mpc_law.mpc_sample.targetoptions.get("_nrt") is False  # the MPC's sample, and
+    assert qp._solve.targetoptions.get("_nrt") is False  # its QP, in the loop: no refcounts
 
 
 _RUN = """
