@@ -14,9 +14,11 @@ the linear one: the two give the same commands bit for bit.
 The law is a tuple of arrays built once by the controller (``MPCController.compiled_law``)::
 
     law = (Az (4, 4), Bz (4,), Cz (m, 4), Lk (4, m), Pz (3, m), target_r (4,), target_d (4,),
-           F (N, 3), K (3,), L (N, N), V (N, 2N), par (4,))
+           F (N, 3), K (3,), L (N, N), V (N, 2N), L⁻¹F (N, 3), −H⁻¹F (N, 3), par (4,))
 
-with ``par = [u_max, du_max T, max_iter, first measurement row]``; its state
+with ``par = [u_max, du_max T, max_iter, first measurement row]``; the QP's gradient is
+``g = F δx₀``, so its scaled form ``c = L⁻¹g`` and unconstrained minimum ``−H⁻¹g`` are the
+fixed matrices ``L⁻¹F``, ``−H⁻¹F`` times δx₀ (no triangular solve per sample); its state
 ``(z (4,), U (N,), sc (2,))``: the estimate, the previous solution (absolute torques) and
 ``[previous command, started]``.
 """
@@ -49,9 +51,9 @@ def mpc_scratch(N, m):  # pragma: no cover - compiled
 @njit(**LEAF)
 def mpc_sample(law, z, U, sc, y, r, work):  # pragma: no cover - compiled
     """One sample of the MPC (module docstring); returns ``(u, status, iterations)``."""
-    Az, Bz, Cz, Lk, Pz, tr, td, F, K, L, V, par = law
+    Az, Bz, Cz, Lk, Pz, tr, td, F, K, L, V, CF, XF, par = law
     zp, s, dx0, ymeas, g, lb, ub, lr, ur, x, qs = work
-    W, side, cvec, xw, Qr, tau, t, yq, lam, inw = qs
+    W, side, cvec, xunc, xw, Q, R, t, yq, lam, inw = qs
     N = U.shape[0]
     nm = ymeas.shape[0]
     u_max = par[0]
@@ -93,10 +95,9 @@ def mpc_sample(law, z, U, sc, y, r, work):  # pragma: no cover - compiled
     for i in range(3):
         dx0[i] = z[i] - s[i]
     for i in range(N):
-        acc = 0.0
-        for j in range(3):
-            acc += F[i, j] * dx0[j]
-        g[i] = acc
+        g[i] = F[i, 0] * dx0[0] + F[i, 1] * dx0[1] + F[i, 2] * dx0[2]
+        cvec[i] = CF[i, 0] * dx0[0] + CF[i, 1] * dx0[1] + CF[i, 2] * dx0[2]
+        xunc[i] = XF[i, 0] * dx0[0] + XF[i, 1] * dx0[1] + XF[i, 2] * dx0[2]
         lb[i] = -u_max - us
         ub[i] = u_max - us
         lr[i] = -du
@@ -108,8 +109,8 @@ def mpc_sample(law, z, U, sc, y, r, work):  # pragma: no cover - compiled
     for i in range(N - 1):
         x[i] = U[i + 1] - us
     x[N - 1] = U[N - 1] - us
-    status, it, _ = _solve(L, V, g, lb, ub, lr, ur, x, max_iter, W, side, cvec, xw, Qr, tau,
-                           t, yq, lam, inw)  # fmt: skip
+    status, it, _ = _solve(L, V, g, lb, ub, lr, ur, x, max_iter, W, side, cvec, xunc, True,
+                           xw, Q, R, t, yq, lam, inw)  # fmt: skip
     if status == QP_OPTIMAL:
         for i in range(N):
             U[i] = x[i] + us

@@ -24,10 +24,14 @@ point is optimal) or stops at the first constraint in the way, which joins ``W``
 blocking row is never in the span of ``W``'s rows (the step lies in their null space
 and it has ``a' p ≠ 0``), so ``V_W`` keeps full column rank.
 
-The QR is recomputed from scratch (Householder) in every iteration: with N = 20 that
-is ≈ 10⁴ flops, a few microseconds, and the returned point is the exact minimum of
-its final working set — the same point, to rounding, as any other exact method
-(daqp, the default casadi plugin, is a dual active-set method).
+The QR is updated, not recomputed: ``Q`` (N, N) is kept explicitly, a constraint joining
+``W`` is appended with Givens rotations of ``Q'v`` (O(N²)), one leaving it is deleted
+from ``R`` and the triangle restored with Givens rotations of its rows (and of ``Q``'s
+columns); ``Q`` starts as the identity at every solve, so no rounding accumulates across
+samples.  An iteration costs O(N²) (≈ 2·10³ flops for N = 20; recomputing the QR was
+≈ 10⁴ for m = N and made a constrained start-up sample ≈ 6× dearer).  The returned point
+is the exact minimum of its final working set — the same point, to rounding, as any
+other exact method (daqp, the default casadi plugin, is a dual active-set method).
 
 The feasible start comes from the warm start (the previous solution, shifted) by one
 forward pass: ``x_i`` clipped to its bound and to ``x_{i−1}`` ± the rate bound, and
@@ -108,89 +112,106 @@ def _bounds(c, N, lb, ub, lr, ur):  # pragma: no cover - compiled
 
 
 @njit(**LEAF)
-def _eqp(
-    L, V, cvec, W, side, m, lb, ub, lr, ur, Qr, tau, t, y, x, lam
-):  # pragma: no cover - compiled
-    """Minimum of the QP with the m constraints W[:m] held at their bounds (side ±1):
-    x (N,) and the multipliers lam[:m] (see the module docstring)."""
-    N = L.shape[0]
-    # V_W into Qr (N, m), column j the scaled row of constraint W[j]
-    for j in range(m):
+def _qr_add(V, c, m, Q, R, d):  # pragma: no cover - compiled
+    """V_W = Q R with column ``V[:, c]`` appended as column m (Givens rotations, O(N²))."""
+    N = Q.shape[0]
+    for i in range(N):  # d = Q' v
+        acc = 0.0
+        for k in range(N):
+            acc += Q[k, i] * V[k, c]
+        d[i] = acc
+    for i in range(N - 1, m, -1):  # zero d[m+1:] from the bottom, rotating Q's columns
+        a, b = d[i - 1], d[i]
+        if b == 0.0:
+            continue
+        r = math.hypot(a, b)
+        cs, sn = a / r, b / r
+        d[i - 1] = r
+        d[i] = 0.0
+        for k in range(N):
+            qa, qb = Q[k, i - 1], Q[k, i]
+            Q[k, i - 1] = cs * qa + sn * qb
+            Q[k, i] = cs * qb - sn * qa
+    for i in range(m + 1):
+        R[i, m] = d[i]
+
+
+@njit(**LEAF)
+def _qr_remove(j, m, Q, R):  # pragma: no cover - compiled
+    """V_W = Q R with column j of the m removed (Givens rotations on R's rows and Q's
+    columns restore the triangle)."""
+    N = Q.shape[0]
+    for k in range(j, m - 1):
+        for i in range(k + 2):
+            R[i, k] = R[i, k + 1]
+    for k in range(j, m - 1):  # R[k + 1, k] is the subdiagonal entry to remove
+        a, b = R[k, k], R[k + 1, k]
+        if b == 0.0:
+            continue
+        r = math.hypot(a, b)
+        cs, sn = a / r, b / r
+        R[k, k] = r
+        R[k + 1, k] = 0.0
+        for col in range(k + 1, m - 1):
+            ra, rb = R[k, col], R[k + 1, col]
+            R[k, col] = cs * ra + sn * rb
+            R[k + 1, col] = cs * rb - sn * ra
         for i in range(N):
-            Qr[i, j] = V[i, W[j]]
-    # t = b + V_W' c (before the QR overwrites V_W)
+            qa, qb = Q[i, k], Q[i, k + 1]
+            Q[i, k] = cs * qa + sn * qb
+            Q[i, k + 1] = cs * qb - sn * qa
+
+
+@njit(**LEAF)
+def _eqp(
+    L, V, cvec, xunc, W, side, m, lb, ub, lr, ur, Q, R, t, y, x, lam
+):  # pragma: no cover - compiled
+    """Minimum of the QP with the m constraints W[:m] held at their bounds (side ±1),
+    given ``V_W = Q R``: x (N,) and the multipliers lam[:m] (module docstring); ``xunc``
+    is the unconstrained minimum ``−H⁻¹g = −L⁻ᵀc``."""
+    N = L.shape[0]
+    if m == 0:
+        for i in range(N):
+            x[i] = xunc[i]
+        return
+    # t = R⁻ᵀ (b + V_W' c)
     for j in range(m):
         lo, hi = _bounds(W[j], N, lb, ub, lr, ur)
-        b = hi if side[j] > 0 else lo
-        acc = 0.0
+        acc = hi if side[j] > 0 else lo
         for i in range(N):
-            acc += Qr[i, j] * cvec[i]
-        t[j] = b + acc
-    # Householder QR in place: R in the upper triangle, the reflectors below it
-    for j in range(m):
-        norm = 0.0
-        for i in range(j, N):
-            norm += Qr[i, j] * Qr[i, j]
-        norm = math.sqrt(norm)
-        alpha = -norm if Qr[j, j] >= 0.0 else norm
-        v0 = Qr[j, j] - alpha
-        # reflector v = [v0, Qr[j+1:, j]], H = I − τ v v'
-        vnorm2 = v0 * v0
-        for i in range(j + 1, N):
-            vnorm2 += Qr[i, j] * Qr[i, j]
-        tau[j] = 0.0 if vnorm2 == 0.0 else 2.0 / vnorm2
-        for k in range(j + 1, m):
-            s = v0 * Qr[j, k]
-            for i in range(j + 1, N):
-                s += Qr[i, j] * Qr[i, k]
-            s *= tau[j]
-            Qr[j, k] -= s * v0
-            for i in range(j + 1, N):
-                Qr[i, k] -= s * Qr[i, j]
-        Qr[j, j] = alpha
-        y[j] = v0  # the reflector's first entry (Qr[j, j] now holds R's diagonal)
-    v0s = y  # y[:m] holds the reflectors' first entries until y is formed below
-    # t ← R⁻ᵀ t (forward substitution)
-    for j in range(m):
-        s = t[j]
+            acc += V[i, W[j]] * cvec[i]
         for k in range(j):
-            s -= Qr[k, j] * t[k]
-        t[j] = s / Qr[j, j]
-    # lam = −R⁻¹ t (back substitution)
+            acc -= R[k, j] * t[k]
+        t[j] = acc / R[j, j]
+    # lam = −R⁻¹ t
     for j in range(m - 1, -1, -1):
-        s = t[j]
+        acc = t[j]
         for k in range(j + 1, m):
-            s -= Qr[j, k] * lam[k]
-        lam[j] = s / Qr[j, j]
-    for j in range(m):
-        lam[j] = -lam[j]
-    # w = Q [t; 0] = H_0 H_1 … H_{m−1} [t; 0], into x
+            acc += R[j, k] * lam[k]  # lam[k] holds −(R⁻¹t)[k]
+        lam[j] = -acc / R[j, j]
+    # w = Q[:, :m] t; x = L⁻ᵀ w + xunc (back substitution with L')
     for i in range(N):
-        x[i] = t[i] if i < m else 0.0
-    for j in range(m - 1, -1, -1):
-        v0 = v0s[j]
-        s = v0 * x[j]
-        for i in range(j + 1, N):
-            s += Qr[i, j] * x[i]
-        s *= tau[j]
-        x[j] -= s * v0
-        for i in range(j + 1, N):
-            x[i] -= s * Qr[i, j]
-    # y = −c + w; x = L⁻ᵀ y (back substitution with L')
-    for i in range(N):
-        y[i] = x[i] - cvec[i]
+        acc = 0.0
+        for j in range(m):
+            acc += Q[i, j] * t[j]
+        x[i] = acc
     for i in range(N - 1, -1, -1):
-        s = y[i]
+        acc = x[i]
         for k in range(i + 1, N):
-            s -= L[k, i] * x[k]
-        x[i] = s / L[i, i]
+            acc -= L[k, i] * y[k]
+        y[i] = acc / L[i, i]
+    for i in range(N):
+        x[i] = y[i] + xunc[i]
 
 
 @njit(**LEAF)
 def _solve(
-    L, V, g, lb, ub, lr, ur, x, max_iter, W, side, cvec, xw, Qr, tau, t, y, lam, inw
+    L, V, g, lb, ub, lr, ur, x, max_iter, W, side, cvec, xunc, given, xw, Q, R, t, y, lam, inw
 ):  # pragma: no cover - compiled
-    """The active-set iterations of :func:`solve_qp` on the given scratch arrays."""
+    """The active-set iterations of :func:`solve_qp` on the given scratch arrays.
+
+    ``given``: ``cvec = L⁻¹g`` and ``xunc = −L⁻ᵀcvec`` are filled in already (the MPC
+    has them as fixed matrices times δx₀); else they are computed from ``g``."""
     N = L.shape[0]
     nc = 2 * N
     scale = 1.0
@@ -201,12 +222,18 @@ def _solve(
             elif v != v:
                 return QP_INFEASIBLE, 0, 0
     tol = _TOL_PRIMAL * scale
-    # c = L⁻¹ g
-    for i in range(N):
-        s = g[i]
-        for k in range(i):
-            s -= L[i, k] * cvec[k]
-        cvec[i] = s / L[i, i]
+    if not given:
+        # c = L⁻¹ g, xunc = −L⁻ᵀ c
+        for i in range(N):
+            s = g[i]
+            for k in range(i):
+                s -= L[i, k] * cvec[k]
+            cvec[i] = s / L[i, i]
+        for i in range(N - 1, -1, -1):
+            s = -cvec[i]
+            for k in range(i + 1, N):
+                s -= L[k, i] * xunc[k]
+            xunc[i] = s / L[i, i]
     for c in range(nc):
         inw[c] = 0
     # feasible start from the guess in x, forward pass; W = the bounds it lands on
@@ -238,12 +265,18 @@ def _solve(
             m += 1
         x[i] = v
         prev = v
+    for i in range(N):
+        for k in range(N):
+            Q[i, k] = 0.0
+        Q[i, i] = 1.0
+    for j in range(m):
+        _qr_add(V, W[j], j, Q, R, y)
     it = 0
     while True:
         if it >= max_iter:
             return QP_MAX_ITER, it, m
         it += 1
-        _eqp(L, V, cvec, W, side, m, lb, ub, lr, ur, Qr, tau, t, y, xw, lam)
+        _eqp(L, V, cvec, xunc, W, side, m, lb, ub, lr, ur, Q, R, t, y, xw, lam)
         # the first constraint outside W on the way from x to xw
         alpha = 1.0
         block = -1
@@ -285,6 +318,7 @@ def _solve(
             if worst < 0:
                 return QP_OPTIMAL, it, m
             inw[W[worst]] = 0
+            _qr_remove(worst, m, Q, R)
             for j in range(worst, m - 1):
                 W[j] = W[j + 1]
                 side[j] = side[j + 1]
@@ -294,6 +328,7 @@ def _solve(
             return QP_MAX_ITER, it, m
         for i in range(N):
             x[i] += alpha * (xw[i] - x[i])
+        _qr_add(V, block, m, Q, R, y)
         W[m] = block
         side[m] = bside
         inw[block] = bside
@@ -302,12 +337,12 @@ def _solve(
 
 @njit(**INTERNAL)
 def qp_scratch(N):  # pragma: no cover - compiled
-    """Scratch of :func:`solve_qp` for N moves: W, side (2N,) int; cvec, xw (N,);
-    Qr (N, N); tau, t, y (N,); lam (2N,); inw (2N,) int."""
+    """Scratch of :func:`solve_qp` for N moves: W, side (2N,) int; cvec, xunc, xw (N,);
+    Q, R (N, N); t, y (N,); lam (2N,); inw (2N,) int."""
     return (
         np.empty(2 * N, np.int64), np.empty(2 * N, np.int64), np.empty(N), np.empty(N),
-        np.empty((N, N)), np.empty(N), np.empty(N), np.empty(N), np.empty(2 * N),
-        np.empty(2 * N, np.int64),
+        np.empty(N), np.empty((N, N)), np.empty((N, N)), np.empty(N), np.empty(N),
+        np.empty(2 * N), np.empty(2 * N, np.int64),
     )  # fmt: skip
 
 
@@ -319,5 +354,8 @@ def solve_qp(L, V, g, lb, ub, lr, ur, x, max_iter):  # pragma: no cover - compil
     Returns ``(status, iterations, n_active)``, status one of :data:`QP_OPTIMAL`,
     :data:`QP_MAX_ITER` (``x`` is then the last feasible iterate), :data:`QP_INFEASIBLE`.
     """
-    W, side, cvec, xw, Qr, tau, t, y, lam, inw = qp_scratch(L.shape[0])
-    return _solve(L, V, g, lb, ub, lr, ur, x, max_iter, W, side, cvec, xw, Qr, tau, t, y, lam, inw)
+    W, side, cvec, xunc, xw, Q, R, t, y, lam, inw = qp_scratch(L.shape[0])
+    return _solve(
+        L, V, g, lb, ub, lr, ur, x, max_iter, W, side, cvec, xunc, False, xw, Q, R, t, y,
+        lam, inw,
+    )  # fmt: skip

@@ -422,7 +422,7 @@ def _dummy_mpc_law() -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, np.ndarr
     e = np.eye
     law = (e(4), np.zeros(4), np.zeros((2, 4)), np.zeros((4, 2)), np.zeros((3, 2)),
            np.zeros(4), np.zeros(4), np.zeros((1, 3)), np.zeros(3), e(1), np.ones((1, 2)),
-           np.array([1.0, 1.0, 10.0, 0.0]))  # fmt: skip
+           np.zeros((1, 3)), np.zeros((1, 3)), np.array([1.0, 1.0, 10.0, 0.0]))  # fmt: skip
     return law, (np.zeros(4), np.zeros(1), np.zeros(2))
 
 

@@ -346,11 +346,15 @@ class MPCController:
         """The arrays of the compiled law (:mod:`drillctl._hybrid.mpc_law`) and its work
         arrays.  The first sample's least-squares start is the pseudo-inverse of the
         measured rows (``lstsq`` of the casadi path, to rounding)."""
+        import scipy.linalg
+
         from .._hybrid.jit import load_cached
         from .._hybrid.mpc_law import new_mpc_work
         from .._hybrid.qp import qp_factor
 
         L, V = qp_factor(self._H)
+        CF = scipy.linalg.solve_triangular(L, self._F, lower=True)  # c = L⁻¹ F δx₀
+        XF = -scipy.linalg.solve_triangular(L.T, CF, lower=False)  # −H⁻¹ F δx₀
         par = np.array(
             [self.u_max, self.du_max, float(self.options.max_iterations), self._meas_rows[0]]
         )
@@ -359,7 +363,7 @@ class MPCController:
             c(a, dtype=float)
             for a in (
                 self._Az, self._Bz, self._Cz, self._Lk, np.linalg.pinv(self._Cz[:, :3]),
-                self._target_r, self._target_d, self._F, self.K, L, V, par,
+                self._target_r, self._target_d, self._F, self.K, L, V, CF, XF, par,
             )
         )  # fmt: skip
         sizes = (self.options.horizon, len(self._meas_rows))
