@@ -29,7 +29,11 @@ Reported: wall and process-CPU time of each, the ratios (each MPC / compiled LQR
 MPC / compiled MPC), the daqp run split into the QP calls (``mpc.stats``), the
 integration (``result.integration_seconds``) and the rest (estimator, targets, solver
 status, the Python loop), the compiled run's QP iterations, and the largest difference
-of the two MPC runs' torque commands (N·m).
+of the two MPC runs' torque commands (N·m).  Then the compiled MPC's sample alone
+(``drillctl._hybrid.mpc_law.mpc_sample``, the estimator, targets and QP) replayed in a
+numba loop over the compiled run's measurements, thread CPU per sample, best of
+``--run-repeat`` (whole run, and after the first 2 s of constrained start-up), beside
+the compiled LQR run's integration time per sample.
 """
 
 from __future__ import annotations
@@ -87,6 +91,39 @@ def _whole_run(make, t_end: float, repeat: int, params, drive) -> dict[str, floa
         if not best or row["cpu_s"] < best["cpu_s"]:
             best = row
             best["_u"] = res.controller_log["motor_torque"][:-1]  # type: ignore[assignment]
+    return best
+
+
+def _law_replay(params, drive, t_end: float, repeat: int) -> dict[str, float]:  # type: ignore[no-untyped-def]
+    """Thread CPU (µs) per sample of the compiled MPC sample, replayed on the
+    measurements of a compiled run (see the module docstring)."""
+    from numba import njit
+
+    from drillctl._hybrid.mpc_law import mpc_sample, mpc_scratch
+
+    @njit
+    def replay(law, z, U, sc, Y, r):  # type: ignore[no-untyped-def]
+        work = mpc_scratch(U.shape[0], law[2].shape[0])
+        acc = 0.0
+        for k in range(Y.shape[0]):
+            acc += mpc_sample(law, z, U, sc, Y[k], r, work)[0]
+        return acc
+
+    ctl = MPCController(params, drive, MPCOptions(solver="compiled"))
+    res = simulate(params, Scenario(table_speed=9.0, t_end=t_end), drive=drive, controller=ctl)
+    t = res.controller_log["time"][:-1]
+    x = res.states[:, np.searchsorted(res.time, t)]
+    meas = res.controller_log["measured"][:, :-1]
+    Y = np.ascontiguousarray(np.vstack([meas[0], meas[1], x[5], x[6] - x[4]]).T)
+    k0 = round(2.0 / T)
+    best = {"law_us_per_sample": np.inf, "law_us_per_sample_after_2s": np.inf}
+    for _ in range(max(repeat, 1) + 1):  # the first also compiles
+        for key, rows in (("law_us_per_sample", Y), ("law_us_per_sample_after_2s", Y[k0:])):
+            ctl.reset()
+            law, (z, U, sc) = ctl.compiled_law()  # type: ignore[misc]
+            c0 = time.thread_time()
+            replay(law, z, U, sc, rows, 9.0)
+            best[key] = min(best[key], (time.thread_time() - c0) / rows.shape[0] * 1e6)
     return best
 
 
@@ -178,6 +215,16 @@ def main() -> None:
             f"compiled MPC / LQR = {cratio['wall_s']:.2f} (wall), {cratio['cpu_s']:.2f} (CPU); "
             f"MPC/daqp / compiled MPC = {speedup['wall_s']:.1f} (wall), "
             f"{speedup['cpu_s']:.1f} (CPU); largest torque difference {du:.3g} N·m",
+            flush=True,
+        )
+        law = _law_replay(params, drive, te, rep)
+        n_samples = round(te / T)
+        law["lqr_integration_us_per_sample"] = lqr_run["integration_s"] / n_samples * 1e6
+        results[f"whole run {te:g} s"]["compiled_mpc_sample"] = law
+        print(
+            f"  compiled MPC sample (replayed, thread CPU): {law['law_us_per_sample']:.2f} µs "
+            f"per sample over the run, {law['law_us_per_sample_after_2s']:.2f} µs after 2 s; "
+            f"LQR run's integration {law['lqr_integration_us_per_sample']:.2f} µs per sample",
             flush=True,
         )
     print(json.dumps(results, indent=2))
