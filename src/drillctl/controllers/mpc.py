@@ -419,7 +419,9 @@ class MPCController:
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        if not self._compiled:
+        if self._compiled:
+            self._step_loaded = False  # another process: load the compiled sample there
+        else:
             self._attach_qp_buffer()
 
     # ------------------------------------------------------------------ protocol
