@@ -3,7 +3,8 @@
 Run as a script (nothing is asserted; the machine's load changes absolute numbers,
 the ratios less so)::
 
-    python benchmarks/bench_sweep.py [--cases 40] [--t-end 100] [--json out.json]
+    python benchmarks/bench_sweep.py [--cases 40] [--t-end 100] [--plant field] [--repeat 3]
+                                     [--json out.json]
 
 Measured in the same run:
 
@@ -26,7 +27,16 @@ Measured in the same run:
 
 The cases are a ω0 × ωr grid (ω0 from 6 to 15 rad/s, ωr from 0.5 to 6 rad/s, ωa =
 1 rad/s) under the PI controller, from rest, so impacts, contact and stick–slip
-all occur: a representative, not a friendly, mix.
+all occur: a representative, not a friendly, mix.  ``--plant field`` runs the same grid
+on a field-scale plant, the paper's string with a 10-element distributed pipe and the
+friction bit law (``pipe_elements = 10``, ``bit_law = "friction"``; issue 11: sweeps of
+field-string cases must scale as the lumped ones do).
+
+``--repeat N`` runs the serial loop and the two engine runs N times, in alternating order
+(serial, 1, 2 workers; then 2, 1, serial; ...), and reports each ratio per repetition
+(both of its runs from the same repetition, so a load that comes and goes moves both)
+and their median; the top-level figures are then medians over the repetitions.  On a
+shared machine quote the load averages (``load_average_1min`` per repetition) with them.
 """
 
 from __future__ import annotations
@@ -36,6 +46,7 @@ import json
 import math
 import os
 import resource
+import statistics
 import tempfile
 import time
 import tracemalloc
@@ -54,13 +65,18 @@ def null_run(spec):
     return {"metrics": {"ssi": spec["scenario"]["w0"]}}
 
 
-def _study(n: int, t_end: float) -> Study:
+PLANTS = {"paper": {}, "field": {"pipe_elements": 10, "bit_law": "friction"}}
+"""The ``--plant`` choices: the study's ``[plant]`` table."""
+
+
+def _study(n: int, t_end: float, plant: str = "paper") -> Study:
     n_w0 = max(2, round(math.sqrt(n)))
     n_wr = max(1, math.ceil(n / n_w0))
     return Study.from_mapping(
         {
             "study": {"name": "bench", "controllers": ["pi"]},
             "scenario": {"t_end": t_end, "wa": 1.0, "initial": "rest"},
+            "plant": dict(PLANTS[plant]),
             "axes": {
                 "w0": {"start": 6.0, "stop": 15.0, "count": n_w0},
                 "wr": {"start": 0.5, "stop": 6.0, "count": n_wr},
@@ -100,45 +116,63 @@ def _cpu() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=40)
-    ap.add_argument("--t-end", type=float, default=100.0)
-    ap.add_argument("--json", metavar="FILE")
-    ap.add_argument("--no-memory", action="store_true", help="skip the memory measurement")
-    args = ap.parse_args()
-
-    study = _study(args.cases, args.t_end)
-    cases = list(unique_cases(study))
-    shipped.warmup()
-    _null_sweep_seconds(study)  # imports xarray/zarr once, so no timed run pays for it
-    t0, c0 = time.perf_counter(), _cpu()
-    statuses = [shipped.run_case(spec)["status"] for _, spec in cases]
-    serial = time.perf_counter() - t0
-    serial_cpu = _cpu() - c0
-    out = {
-        "cases": len(cases),
-        "t_end_s": args.t_end,
-        "controller": "pi",
-        "cores": os.cpu_count(),
-        "load_average_1min": os.getloadavg()[0],
-        "serial_s": serial,
-        "serial_cases_per_s": len(cases) / serial,
-        "serial_cpu_s": serial_cpu,
-        "failed": sum(s != "ok" for s in statuses),
-    }
-    for workers in (1, 2):
+def _one_repetition(study: Study, cases: list, order: tuple[str, ...]) -> dict[str, float]:
+    """The serial loop and the engine on 1 and 2 workers, in ``order``; times and ratios."""
+    out: dict[str, float] = {"load_average_1min": os.getloadavg()[0]}
+    for what in order:
+        if what == "serial":
+            t0, c0 = time.perf_counter(), _cpu()
+            statuses = [shipped.run_case(spec)["status"] for _, spec in cases]
+            out["serial_s"] = time.perf_counter() - t0
+            out["serial_cpu_s"] = _cpu() - c0
+            out["failed"] = sum(s != "ok" for s in statuses)
+            continue
+        workers = int(what)
         with tempfile.TemporaryDirectory() as d:
             c0 = _cpu()
             s = run_sweep(study, Path(d) / "b.zarr", workers=workers, progress=False)
             out[f"engine_{workers}w_cpu_s"] = _cpu() - c0  # the workers have exited
         out[f"engine_{workers}w_s"] = s.wall_time
         out[f"engine_{workers}w_cases_per_s"] = s.n_run / s.wall_time
-    out["engine_overhead_ratio_1w_vs_serial"] = out["engine_1w_s"] / serial
-    out["engine_overhead_cpu_ratio_1w_vs_serial"] = out["engine_1w_cpu_s"] / serial_cpu
-    out["engine_overhead_cpu_ratio_2w_vs_serial"] = out["engine_2w_cpu_s"] / serial_cpu
+    out["serial_cases_per_s"] = len(cases) / out["serial_s"]
+    out["engine_overhead_ratio_1w_vs_serial"] = out["engine_1w_s"] / out["serial_s"]
+    out["engine_overhead_cpu_ratio_1w_vs_serial"] = out["engine_1w_cpu_s"] / out["serial_cpu_s"]
+    out["engine_overhead_cpu_ratio_2w_vs_serial"] = out["engine_2w_cpu_s"] / out["serial_cpu_s"]
     out["scaling_2w_vs_1w"] = out["engine_2w_cases_per_s"] / out["engine_1w_cases_per_s"]
-    out["projected_10000_cases_2w_s"] = 10_000 / out["engine_2w_cases_per_s"]
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=40)
+    ap.add_argument("--t-end", type=float, default=100.0)
+    ap.add_argument("--plant", choices=sorted(PLANTS), default="paper",
+                    help="paper: lumped string; field: 10 pipe elements, friction bit")  # fmt: skip
+    ap.add_argument("--repeat", type=int, default=1, help="repetitions (alternating order)")
+    ap.add_argument("--json", metavar="FILE")
+    ap.add_argument("--no-memory", action="store_true", help="skip the memory measurement")
+    args = ap.parse_args()
+
+    study = _study(args.cases, args.t_end, args.plant)
+    cases = list(unique_cases(study))
+    shipped.warmup([cases[0][1]])  # the kernels of this plant, loaded before any timing
+    _null_sweep_seconds(study)  # imports xarray/zarr once, so no timed run pays for it
+    orders = (("serial", "1", "2"), ("2", "1", "serial"))
+    runs = [_one_repetition(study, cases, orders[k % 2]) for k in range(max(1, args.repeat))]
+    out: dict[str, object] = {
+        "cases": len(cases),
+        "t_end_s": args.t_end,
+        "controller": "pi",
+        "plant": args.plant,
+        "cores": os.cpu_count(),
+        "repeat": len(runs),
+    }
+    for key in runs[0]:
+        values = [r[key] for r in runs]
+        out[key] = max(values) if key == "failed" else statistics.median(values)
+        if len(runs) > 1:
+            out[f"{key}_runs"] = values
+    out["projected_10000_cases_2w_s"] = 10_000 / float(out["engine_2w_cases_per_s"])  # type: ignore[arg-type]
     out["target_10000_cases_s"] = 300.0
     out["engine_only_s_same_cases_noop_runner"] = _null_sweep_seconds(study)
     if not args.no_memory:

@@ -77,3 +77,12 @@ def crash_run(spec):
 
         os.kill(os.getpid(), signal.SIGKILL)
     return fake_run(spec)
+
+
+def unit_run(spec):
+    """``fake_run``, with a unit for ``ssi`` that names the case: which record a store's
+    unit attribute came from is visible."""
+    out = fake_run(spec)
+    sc = spec["scenario"]
+    out["units"] = {"ssi": f"1 (w0 = {sc['table_speed']:g}, wr = {sc['speed_frequency']:g})"}
+    return out

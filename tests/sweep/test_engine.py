@@ -570,3 +570,90 @@ def test_sweep_where_every_case_fails_exits_nonzero(tmp_path, capsys) -> None:
     _, err = capsys.readouterr()
     assert code == 1
     assert "this runner always fails" in err
+
+
+# ------------------------------------------------- scheduling and the coordinator's reads
+def test_guided_batches_cover_every_case_once_and_shrink_to_single_cases():
+    from drillctl.sweep.engine import GUIDED_SPLIT, _batches
+
+    cases = [(f"c{i}", {"i": i}) for i in range(307)]
+    for workers in (1, 2, 3):
+        sizes = []
+        flat = []
+        for batch in _batches(iter(cases), 16, total=len(cases), workers=workers):
+            sizes.append(len(batch))
+            flat.extend(batch)
+        assert flat == cases  # each case once, in grid order
+        assert max(sizes) == 16 and sizes == sorted(sizes, reverse=True)
+        # the last batches are single cases: no worker is left with a big one at the end
+        assert sizes[-GUIDED_SPLIT * workers :] == [1] * (GUIDED_SPLIT * workers)
+    # an explicit size is kept
+    assert [len(b) for b in _batches(iter(cases[:10]), 4)] == [4, 4, 2]
+
+
+def _reads(monkeypatch):
+    """Count Journal.read calls (the coordinator's reads of records)."""
+    from drillctl.sweep.store import Journal
+
+    calls = []
+    real = Journal.read
+
+    def read(self, cid, **kw):
+        calls.append(cid)
+        return real(self, cid, **kw)
+
+    monkeypatch.setattr(Journal, "read", read)
+    return calls
+
+
+def _rebuilt(out: Path, where: Path):
+    """The store of ``out`` rebuilt from a copy of its journal alone, under ``where``."""
+    import shutil
+
+    copy = where / out.name
+    shutil.copytree(journal_path(out), journal_path(copy))
+    return open_store(copy)
+
+
+def _same(a, b) -> bool:
+    a, b = a.copy(), b.copy()
+    for ds in (a, b):
+        ds.attrs.pop("created")
+    return a.identical(b)
+
+
+def test_the_store_a_sweep_writes_is_its_journal_rebuilt(tmp_path, monkeypatch):
+    # The coordinator enters each record into the store's arrays as it writes it, in the
+    # order results arrive; the store must be what reading the journal in grid order
+    # gives: failures, cells that share a case (open loop across a pi gain axis), units
+    # (each case names its own: the last record in grid order wins), after a resume too.
+    st = Study.from_mapping(
+        {
+            "study": {"name": "t", "controllers": ["open-loop", "pi"]},
+            "scenario": {"wa": 0.5, "wr": 1.0, "t_end": 10.0},
+            "axes": {
+                "w0": [6.0, 9.0, 14.0],
+                "wr": [1.0, 3.0, 4.0],
+                "controller.pi.bandwidth": [1.0, 2.0],
+            },
+        }
+    )
+    out = tmp_path / "s.zarr"
+    runner = "tests.sweep.fake_runner:unit_run"
+    run_sweep(st, out, runner=runner, workers=2, batch_size=1, progress=False)
+    ds = open_store(out)
+    assert (ds.status == "failed").any() and (ds.status == "ok").any()
+    assert ds["ssi"].attrs["units"] == "1 (w0 = 9, wr = 4)"  # the last ok case, pi
+    assert _same(ds, _rebuilt(out, tmp_path / "first"))
+    records = sorted((journal_path(out) / "cases").glob("*.json"))
+    for p in records[::2]:
+        p.unlink()
+    reads = _reads(monkeypatch)
+    summary = run_sweep(st, out, runner=runner, workers=2, progress=False)
+    assert summary.n_run == len(records[::2])
+    # each record of the earlier run read once to know it is done, once to consolidate;
+    # the records written now are not read back
+    kept = {p.name[:-5] for p in records[1::2]}
+    assert sorted(reads) == sorted([*kept, *kept])
+    monkeypatch.undo()
+    assert _same(open_store(out), _rebuilt(out, tmp_path / "resumed"))

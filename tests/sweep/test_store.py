@@ -129,3 +129,41 @@ def test_a_store_path_needs_a_name(out) -> None:
     for where in (journal_path, series_path):
         with pytest.raises(ConfigError, match=r"expected a store path ending in a name"):
             where(out)
+
+
+def test_scan_is_done_and_stale_ids_in_one_pass(swept) -> None:
+    import json
+
+    from drillctl.metrics import METRICS_VERSION
+
+    _, journal, _ = swept
+    paths = sorted(journal.cases.glob("*.json"))
+    rec = json.loads(paths[0].read_text())
+    rec["metrics_version"] = METRICS_VERSION + 1
+    paths[0].write_text(json.dumps(rec))
+    rec = json.loads(paths[1].read_text())
+    del rec["metrics_version"]
+    paths[1].write_text(json.dumps(rec))
+    paths[2].write_bytes(b'{"case_id": "')  # torn: neither done nor stale
+    (journal.cases / ".tmp-x.json").write_text("{}")
+    done, stale = journal.scan()
+    assert (done, stale) == (journal.done_ids(), journal.stale_ids())
+    assert len(done) == len(paths) - 3 and len(stale) == 2
+
+
+def test_consolidation_reads_each_record_once(swept, monkeypatch) -> None:
+    # an empty-looking Journal must not be replaced through `journal or ...`, whose
+    # len() reads every record before the Dataset reads them again
+    from drillctl.sweep.store import consolidate
+
+    out, journal, ds = swept
+    reads = []
+    real = Journal.read
+    monkeypatch.setattr(
+        Journal, "read", lambda self, cid, **kw: reads.append(cid) or real(self, cid, **kw)
+    )
+    for j in (journal, None):
+        reads.clear()
+        again = consolidate(_study(), out, j)
+        assert sorted(reads) == sorted(p.name[:-5] for p in journal.cases.glob("*.json"))
+        np.testing.assert_array_equal(again["ssi"].values, ds["ssi"].values)

@@ -55,11 +55,12 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from .cases import unique_cases
+from .cases import iter_cells, unique_cases
 from .store import (
     STATUS_FAILED,
     STATUS_OK,
     Journal,
+    ResultArrays,
     check_target,
     consolidate,
     journal_path,
@@ -236,19 +237,51 @@ def run_batch(runner: Runner, batch: list[tuple[str, dict[str, Any]]]) -> list[d
     return records
 
 
+GUIDED_SPLIT = 4
+"""A default batch holds at most 1/(GUIDED_SPLIT x workers) of the cases still to hand out."""
+
+
 def _batches(
-    cases: Iterator[tuple[str, dict[str, Any]]], size: int
+    cases: Iterator[tuple[str, dict[str, Any]]],
+    size: int,
+    *,
+    total: int | None = None,
+    workers: int = 1,
 ) -> Iterator[list[tuple[str, dict[str, Any]]]]:
-    while chunk := list(itertools.islice(cases, size)):
+    """Batches of ``size`` cases; with ``total`` (the number of cases) guided ones.
+
+    Guided batches (OpenMP's ``schedule(guided)``) shrink as the sweep nears its end:
+    each holds ``ceil(remaining / (GUIDED_SPLIT * workers))`` cases, at most ``size``, at
+    least one.  Big batches early keep the per-task cost low; single cases at the end let
+    the workers finish together instead of one running a last big batch alone.
+    """
+    remaining = total
+    while True:
+        n = size
+        if remaining is not None:
+            n = max(1, min(size, math.ceil(remaining / (GUIDED_SPLIT * workers))))
+        chunk = list(itertools.islice(cases, n))
+        if not chunk:
+            return
+        if remaining is not None:
+            remaining -= len(chunk)
         yield chunk
 
 
 class _Sink:
     """Writes records to the journal as they arrive, counts them, drives the progress bar."""
 
-    def __init__(self, journal: Journal, out: Path, total: int, progress: bool | None) -> None:
+    def __init__(
+        self,
+        journal: Journal,
+        out: Path,
+        total: int,
+        progress: bool | None,
+        arrays: ResultArrays | None = None,
+    ) -> None:
         self.journal = journal
         self.out = out
+        self.arrays = arrays
         self.n_ok = 0
         self.n_failed = 0
         self.first_failure = ""
@@ -271,6 +304,8 @@ class _Sink:
                 np.savez_compressed(tmp, **series)
                 os.replace(tmp, d / f"{rec['case_id']}.npz")
             self.journal.record(rec)
+            if self.arrays is not None:  # once in the journal, so consolidation need not read it
+                self.arrays.add(rec)
             if rec["status"] == STATUS_OK:
                 self.n_ok += 1
             else:
@@ -461,6 +496,11 @@ def _run_dask(
     return workers
 
 
+def _todo(study: Study, done: set[str]) -> Iterator[tuple[str, dict[str, Any]]]:
+    """The cases of ``study`` not in ``done``, in grid order, lazily."""
+    return ((cid, spec) for cid, spec in unique_cases(study) if cid not in done)
+
+
 def _check_gain_axes(study: Study) -> None:
     """Build each controller once per value of its gain axes (base plant and drive), so
     that a bad gain is one ConfigError now, naming the axis, not a failed case per cell."""
@@ -552,38 +592,43 @@ def run_sweep(
             f"--out {str(out)!r}: cannot create its journal {str(journal_path(out))!r} "
             f"({exc.strerror or exc}); expected a store path in a writable directory"
         ) from None
-    done = journal.done_ids()
-    stale = journal.stale_ids()
+    done, stale = journal.scan()
     n_cases = 0
     n_todo = 0
     kinds: dict[str, dict[str, Any]] = {}  # one pending spec per controller and plant
-    for cid, spec in unique_cases(study):
-        n_cases += 1
-        if cid not in done:
-            n_todo += 1
-            kinds.setdefault(_representative(spec), spec)
-    n_workers = workers or os.cpu_count() or 1
-    if batch_size is None:
-        # Enough batches for 8 per worker, so the last ones finish together; at most
-        # 16 cases a batch so that a kill loses little.
-        batch_size = max(1, min(16, n_todo // (8 * n_workers)))
-    todo = ((cid, spec) for cid, spec in unique_cases(study) if cid not in done)
-    sink = _Sink(journal, out, n_todo, progress)
+    # The cells are placed now, and each record is entered as it is written, so that
+    # consolidation reads only the records of earlier runs.
+    arrays = ResultArrays(study)
+    for cell in iter_cells(study):
+        if arrays.place(cell.index, cell.case_id):
+            n_cases += 1
+            if cell.case_id not in done:
+                n_todo += 1
+                kinds.setdefault(_representative(cell.spec), cell.spec)
     backend = "local" if scheduler is None else "dask"
+    if client is None:
+        n_workers = workers or os.cpu_count() or 1
+    else:
+        n_workers = max(1, sum(client.nthreads().values()))
+    if batch_size is None:
+        # Guided: up to 16 cases a batch (so that a kill loses little), shrinking to
+        # single cases at the end (see _batches).
+        batches = _batches(_todo(study, done), 16, total=n_todo, workers=n_workers)
+    else:
+        batches = _batches(_todo(study, done), batch_size)
+    sink = _Sink(journal, out, n_todo, progress, arrays)
     try:
         if n_todo:
             if scheduler is None:
                 _warmup(runner, list(kinds.values()))
-                _run_local(runner, _batches(todo, batch_size), sink, n_workers)
+                _run_local(runner, batches, sink, n_workers)
             else:
-                n_workers = _run_dask(
-                    runner, _batches(todo, batch_size), sink, client, list(kinds.values())
-                )
+                n_workers = _run_dask(runner, batches, sink, client, list(kinds.values()))
     finally:
         if client is not None:
             client.close()
         sink.close()
-        consolidate(study, out, journal)
+        consolidate(study, out, journal, arrays)
     return SweepSummary(
         out=out,
         backend=backend,

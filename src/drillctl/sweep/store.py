@@ -64,6 +64,7 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "METRIC_INFO",
     "Journal",
+    "ResultArrays",
     "build_dataset",
     "check_target",
     "consolidate",
@@ -174,6 +175,22 @@ class Journal:
             return set()
         names = [p.name[:-5] for p in os.scandir(self.cases) if p.name.endswith(".json")]
         return {cid for cid in names if not cid.startswith(".") and self.read(cid) is not None}
+
+    def scan(self) -> tuple[set[str], set[str]]:
+        """``(done_ids(), stale_ids())`` from one read of each record."""
+        done: set[str] = set()
+        stale: set[str] = set()
+        if not self.cases.is_dir():
+            return done, stale
+        for p in os.scandir(self.cases):
+            cid = p.name[:-5]
+            if not p.name.endswith(".json") or cid.startswith("."):
+                continue
+            rec = self.read(cid, any_version=True)
+            if rec is not None:
+                current = rec.get("metrics_version", 1) == METRICS_VERSION
+                (done if current else stale).add(cid)
+        return done, stale
 
     def stale_ids(self) -> set[str]:
         """Ids of whole records written under another metrics version (or before records
@@ -315,44 +332,96 @@ def _coord_values(values: tuple[Any, ...]) -> np.ndarray:
     return np.asarray([str(v) for v in values], dtype=object)
 
 
-def build_dataset(study: Study, journal: Journal) -> xr.Dataset:
-    """The labelled Dataset of ``study`` from the records in ``journal`` (missing cases marked)."""
+class ResultArrays:
+    """The per-cell arrays of a study's Dataset, filled one record at a time.
+
+    :func:`build_dataset` fills them from the journal.  The engine places the cells while
+    it plans the sweep and :meth:`add` s each record as it writes it to the journal, so
+    that consolidation reads only the records of earlier runs; the arrays are then what
+    reading every record in grid order gives (a metric's unit from the last record in grid
+    order that names it).  Cells that share a case (a gain axis that another controller
+    ignores) take their case's first cell's values in :meth:`finish`.
+    """
+
+    def __init__(self, study: Study) -> None:
+        shape = study.shape
+        self.shape = shape
+        self.ids = np.full(shape, "", dtype=object)
+        self.status = np.full(shape, STATUS_MISSING, dtype=object)
+        self.message = np.full(shape, "", dtype=object)
+        self.wall = np.full(shape, np.nan)
+        self.metrics: dict[str, np.ndarray] = {}
+        self.units: dict[str, str] = {}
+        self._unit_from: dict[str, int] = {}  # unit name -> flat index of the record it is from
+        self.first: dict[str, int] = {}  # case id -> flat index of its first cell
+        self._copies: list[tuple[int, int]] = []  # (flat index, flat index of its first cell)
+        self._added: set[str] = set()
+
+    def place(self, index: tuple[int, ...], cid: str) -> bool:
+        """Put case ``cid`` at cell ``index`` (grid order); True the first time it is met."""
+        self.ids[index] = cid
+        flat = int(np.ravel_multi_index(index, self.shape)) if self.shape else 0
+        src = self.first.setdefault(cid, flat)
+        if src != flat:
+            self._copies.append((flat, src))
+            return False
+        return True
+
+    def add(self, rec: Mapping[str, Any]) -> None:
+        """Enter one whole record (of a placed case; others are ignored)."""
+        cid = rec["case_id"]
+        flat = self.first.get(cid)
+        if flat is None:
+            return
+        self._added.add(cid)
+        at = np.unravel_index(flat, self.shape)
+        self.status[at] = rec.get("status", STATUS_FAILED)
+        self.message[at] = rec.get("message", "")
+        self.wall[at] = rec.get("wall_time", np.nan)
+        for name, value in (rec.get("metrics") or {}).items():
+            if name not in self.metrics:
+                self.metrics[name] = np.full(self.shape, np.nan)
+            self.metrics[name][at] = np.nan if value is None else float(value)
+        for name, unit in (rec.get("units") or {}).items():
+            if self._unit_from.get(name, -1) <= flat:
+                self.units[name] = unit
+                self._unit_from[name] = flat
+
+    def fill(self, journal: Journal) -> None:
+        """:meth:`add` the journal's record of every placed case not added yet."""
+        for cid in self.first:  # in grid order (placed so)
+            if cid not in self._added:
+                rec = journal.read(cid)
+                if rec is not None:
+                    self.add(rec)
+
+    def finish(self) -> None:
+        """Copy each case's values to the other cells that share it."""
+        arrays = [self.status, self.message, self.wall, *self.metrics.values()]
+        for flat, src in self._copies:
+            at, frm = np.unravel_index(flat, self.shape), np.unravel_index(src, self.shape)
+            for arr in arrays:
+                arr[at] = arr[frm]
+        self._copies = []
+
+
+def build_dataset(study: Study, journal: Journal, arrays: ResultArrays | None = None) -> xr.Dataset:
+    """The labelled Dataset of ``study`` from the records in ``journal`` (missing cases
+    marked); ``arrays``, when given, already holds the cells and some records."""
     import xarray as xr
 
     from .. import __version__
 
+    if arrays is None:
+        arrays = ResultArrays(study)
+        for cell in iter_cells(study):
+            arrays.place(cell.index, cell.case_id)
+    arrays.fill(journal)
+    arrays.finish()
     shape = study.shape
     dims = ("controller", *(a.name for a in study.axes))
-    status = np.full(shape, STATUS_MISSING, dtype=object)
-    message = np.full(shape, "", dtype=object)
-    ids = np.full(shape, "", dtype=object)
-    wall = np.full(shape, np.nan)
-    metrics: dict[str, np.ndarray] = {}
-    units: dict[str, str] = {}
-    # Cells that share a case (a gain axis that another controller ignores) copy the
-    # cell where the case was first met; no record is kept in memory.
-    first: dict[str, tuple[int, ...]] = {}
-    for cell in iter_cells(study):
-        ids[cell.index] = cell.case_id
-        if cell.case_id in first:
-            src = first[cell.case_id]
-            status[cell.index], message[cell.index] = status[src], message[src]
-            wall[cell.index] = wall[src]
-            for arr in metrics.values():
-                arr[cell.index] = arr[src]
-            continue
-        first[cell.case_id] = cell.index
-        rec = journal.read(cell.case_id)
-        if rec is None:
-            continue
-        status[cell.index] = rec.get("status", STATUS_FAILED)
-        message[cell.index] = rec.get("message", "")
-        wall[cell.index] = rec.get("wall_time", np.nan)
-        for name, value in (rec.get("metrics") or {}).items():
-            if name not in metrics:
-                metrics[name] = np.full(shape, np.nan)
-            metrics[name][cell.index] = np.nan if value is None else float(value)
-        units.update(rec.get("units") or {})
+    status, message, ids, wall = arrays.status, arrays.message, arrays.ids, arrays.wall
+    metrics, units = arrays.metrics, arrays.units
     coords: dict[str, Any] = {
         "controller": ("controller", np.asarray(study.controllers, dtype=object))
     }
@@ -421,11 +490,18 @@ def build_dataset(study: Study, journal: Journal) -> xr.Dataset:
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def consolidate(study: Study, out: str | Path, journal: Journal | None = None) -> xr.Dataset:
-    """Build the Dataset from the journal and swap it in at ``out`` (see module docstring)."""
+def consolidate(
+    study: Study,
+    out: str | Path,
+    journal: Journal | None = None,
+    arrays: ResultArrays | None = None,
+) -> xr.Dataset:
+    """Build the Dataset from the journal and swap it in at ``out`` (see module docstring);
+    ``arrays`` as in :func:`build_dataset`."""
     out = Path(out)
-    journal = journal or Journal(journal_path(out))
-    ds = build_dataset(study, journal)
+    # not `journal or ...`: an empty Journal is falsy, and len() reads every record
+    journal = journal if journal is not None else Journal(journal_path(out))
+    ds = build_dataset(study, journal, arrays)
     out.parent.mkdir(parents=True, exist_ok=True)
     for stale in list(out.parent.glob(out.name + ".tmp-*")) + list(
         out.parent.glob(out.name + ".old-*")
