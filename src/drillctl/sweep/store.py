@@ -40,6 +40,7 @@ Dataset layout: dimensions ``controller`` and one per axis (coordinates with
 from __future__ import annotations
 
 import datetime as _dt
+import functools
 import itertools
 import json
 import os
@@ -109,7 +110,7 @@ def series_path(out: str | Path) -> Path:
     return out.with_name(out.name + ".series")
 
 
-def _atomic_write(path: Path, text: str, *, durable: bool = False) -> None:
+def _atomic_write(path: str | os.PathLike[str], text: str, *, durable: bool = False) -> None:
     """Write ``text`` to a temporary file beside ``path`` and rename it into place.
 
     The rename makes the write atomic for every reader and against the death of this
@@ -117,7 +118,8 @@ def _atomic_write(path: Path, text: str, *, durable: bool = False) -> None:
     power loss needs; case records skip it (a record torn by a power loss fails to
     parse and its case simply runs again), the study file takes it.
     """
-    tmp = path.with_name(f".tmp-{path.name}-{os.getpid()}")
+    head, name = os.path.split(os.fspath(path))
+    tmp = os.path.join(head, f".tmp-{name}-{os.getpid()}")
     with open(tmp, "w", encoding="utf-8") as fh:
         fh.write(text)
         if durable:
@@ -167,7 +169,7 @@ class Journal:
         :data:`drillctl.metrics.METRICS_VERSION`."""
         cid = record["case_id"]
         rec = {**record, "metrics_version": METRICS_VERSION}
-        _atomic_write(self.cases / f"{cid}.json", json.dumps(rec, allow_nan=True))
+        _atomic_write(os.path.join(self.cases, f"{cid}.json"), json.dumps(rec, allow_nan=True))
 
     def done_ids(self) -> set[str]:
         """Ids of every case with a whole record (ok or failed; see :meth:`read`)."""
@@ -314,7 +316,10 @@ def check_target(out: str | Path, study: Study) -> None:
             )
 
 
+@functools.cache
 def _versions() -> dict[str, str]:
+    """The versions of Python and of the libraries a store is written with (looked up once
+    a process: importlib.metadata scans the installed distributions)."""
     from importlib import metadata
 
     out = {"python": sys.version.split()[0]}
@@ -352,15 +357,24 @@ class ResultArrays:
         self.wall = np.full(shape, np.nan)
         self.metrics: dict[str, np.ndarray] = {}
         self.units: dict[str, str] = {}
-        self._unit_from: dict[str, int] = {}  # unit name -> flat index of the record it is from
         self.first: dict[str, int] = {}  # case id -> flat index of its first cell
         self._copies: list[tuple[int, int]] = []  # (flat index, flat index of its first cell)
         self._added: set[str] = set()
+        # flat views (the arrays are C-contiguous, so these share their memory)
+        self._status, self._message, self._wall = (
+            a.reshape(-1) for a in (self.status, self.message, self.wall)
+        )
+        self._flat: dict[str, np.ndarray] = {}  # of the metric arrays
+        # each distinct units table, with the flat index of the last record that had it
+        self._unit_tables: dict[Any, tuple[int, Mapping[str, Any]]] = {}
+        self._n = 0
 
     def place(self, index: tuple[int, ...], cid: str) -> bool:
-        """Put case ``cid`` at cell ``index`` (grid order); True the first time it is met."""
+        """Put case ``cid`` at the next cell, ``index`` (cells come in grid order, C
+        order); True the first time the case is met."""
         self.ids[index] = cid
-        flat = int(np.ravel_multi_index(index, self.shape)) if self.shape else 0
+        flat = self._n
+        self._n += 1
         src = self.first.setdefault(cid, flat)
         if src != flat:
             self._copies.append((flat, src))
@@ -374,18 +388,25 @@ class ResultArrays:
         if flat is None:
             return
         self._added.add(cid)
-        at = np.unravel_index(flat, self.shape)
-        self.status[at] = rec.get("status", STATUS_FAILED)
-        self.message[at] = rec.get("message", "")
-        self.wall[at] = rec.get("wall_time", np.nan)
+        self._status[flat] = rec.get("status", STATUS_FAILED)
+        self._message[flat] = rec.get("message", "")
+        self._wall[flat] = rec.get("wall_time", np.nan)
         for name, value in (rec.get("metrics") or {}).items():
-            if name not in self.metrics:
+            arr = self._flat.get(name)
+            if arr is None:
                 self.metrics[name] = np.full(self.shape, np.nan)
-            self.metrics[name][at] = np.nan if value is None else float(value)
-        for name, unit in (rec.get("units") or {}).items():
-            if self._unit_from.get(name, -1) <= flat:
-                self.units[name] = unit
-                self._unit_from[name] = flat
+                arr = self._flat[name] = self.metrics[name].reshape(-1)
+            arr[flat] = np.nan if value is None else float(value)
+        units = rec.get("units") or {}
+        if units:
+            try:
+                key: Any = tuple(units.items())
+                hash(key)
+            except TypeError:  # a unit that is not text: compare by its JSON form
+                key = json.dumps(units, sort_keys=True, default=str)
+            seen = self._unit_tables.get(key)
+            if seen is None or seen[0] < flat:
+                self._unit_tables[key] = (flat, units)
 
     def fill(self, journal: Journal) -> None:
         """:meth:`add` the journal's record of every placed case not added yet."""
@@ -396,13 +417,15 @@ class ResultArrays:
                     self.add(rec)
 
     def finish(self) -> None:
-        """Copy each case's values to the other cells that share it."""
-        arrays = [self.status, self.message, self.wall, *self.metrics.values()]
+        """Copy each case's values to the other cells that share it; collect the units
+        (each from the last record in grid order that names it)."""
+        arrays = [self._status, self._message, self._wall, *self._flat.values()]
         for flat, src in self._copies:
-            at, frm = np.unravel_index(flat, self.shape), np.unravel_index(src, self.shape)
             for arr in arrays:
-                arr[at] = arr[frm]
+                arr[flat] = arr[src]
         self._copies = []
+        for _, units in sorted(self._unit_tables.values(), key=lambda t: t[0]):
+            self.units.update(units)
 
 
 def build_dataset(study: Study, journal: Journal, arrays: ResultArrays | None = None) -> xr.Dataset:
