@@ -1,10 +1,14 @@
 """Running the cases of a study: a local process pool, or a Dask cluster.
 
 One coordinating process expands the study into cases (lazily), skips those the
-journal already holds, hands the others to workers in small batches, and writes
-each result to the journal as it comes back (see :mod:`drillctl.sweep.store`).
-At most a few batches per worker are in flight, and a record is dropped once
-written, so memory stays flat however large the grid.
+journal already holds, hands the others to workers in batches, and writes each
+result to the journal as it comes back (see :mod:`drillctl.sweep.store`).  At most a
+few batches per worker are in flight, and a record is dropped once written and
+entered into the store's arrays (:class:`~drillctl.sweep.store.ResultArrays`: a
+few numbers a cell), so memory stays flat however large the grid and consolidation
+reads back only the records of earlier runs.  The batches are guided (up to 16
+cases, shrinking to single cases as the sweep nears its end, :func:`_batches`), so
+that the workers finish together.
 
 Backends
 --------
@@ -547,7 +551,8 @@ def run_sweep(
     scheduler : str, optional
         Address of a Dask scheduler (``tcp://127.0.0.1:8786``): run there instead.
     batch_size : int, optional
-        Cases per task (default: small enough to keep every worker busy to the end).
+        Cases per task (default: guided, up to 16 cases a task early on and single
+        cases at the end, so that every worker is busy to the end).
     progress : bool, optional
         Progress bar with rate and ETA; default on when stderr is a terminal.
     max_cases : int

@@ -19,7 +19,9 @@ not written yet may be empty or torn.  A record counts as done only if it reads 
 damaged record counts as missing, and its case runs again.  Records are written by the one
 coordinating process as results arrive, so a case is lost by a kill only while it
 is still running.  On rerun, the cases whose record exists are skipped and the
-others run; then the Dataset is consolidated from all records.
+others run; then the Dataset is consolidated from all records (the engine enters each
+record into a :class:`ResultArrays` as it writes it, and reads back from the journal
+only the records of earlier runs: the arrays are the same as reading every record).
 
 Consolidation writes the whole Dataset to ``OUT.tmp-<pid>`` and swaps it in by two
 renames (old aside, new in place, old removed).  A kill between the two leaves no
