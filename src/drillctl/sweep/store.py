@@ -361,7 +361,7 @@ class ResultArrays:
         self.units: dict[str, str] = {}
         self.first: dict[str, int] = {}  # case id -> flat index of its first cell
         self._copies: list[tuple[int, int]] = []  # (flat index, flat index of its first cell)
-        self._added: set[str] = set()
+        self._added = np.zeros(study.n_cells, dtype=bool)  # by flat index
         # flat views (the arrays are C-contiguous, so these share their memory)
         self._status, self._message, self._wall = (
             a.reshape(-1) for a in (self.status, self.message, self.wall)
@@ -389,7 +389,7 @@ class ResultArrays:
         flat = self.first.get(cid)
         if flat is None:
             return
-        self._added.add(cid)
+        self._added[flat] = True
         self._status[flat] = rec.get("status", STATUS_FAILED)
         self._message[flat] = rec.get("message", "")
         self._wall[flat] = rec.get("wall_time", np.nan)
@@ -412,8 +412,8 @@ class ResultArrays:
 
     def fill(self, journal: Journal) -> None:
         """:meth:`add` the journal's record of every placed case not added yet."""
-        for cid in self.first:  # in grid order (placed so)
-            if cid not in self._added:
+        for cid, flat in self.first.items():  # in grid order (placed so)
+            if not self._added[flat]:
                 rec = journal.read(cid)
                 if rec is not None:
                     self.add(rec)
