@@ -657,3 +657,36 @@ def test_the_store_a_sweep_writes_is_its_journal_rebuilt(tmp_path, monkeypatch):
     assert sorted(reads) == sorted([*kept, *kept])
     monkeypatch.undo()
     assert _same(open_store(out), _rebuilt(out, tmp_path / "resumed"))
+
+
+def test_ctrl_c_in_the_coordinator_leaves_the_store_its_journal_holds(tmp_path, monkeypatch):
+    # Ctrl-C lands in the coordinator: here after five records, while the sixth is half
+    # entered into the store's arrays (its status set, its metrics not); the store
+    # consolidated on the way out must hold exactly what the journal holds.
+    from drillctl.sweep.store import ResultArrays
+
+    real_add = ResultArrays.add
+    entered = []
+
+    class Interrupting(dict):
+        def items(self):
+            raise KeyboardInterrupt
+
+    def add(self, rec):
+        if len(entered) == 5:  # its status, message and wall time entered, then Ctrl-C
+            real_add(self, {**rec, "metrics": Interrupting(rec["metrics"])})
+        entered.append(rec["case_id"])
+        real_add(self, rec)
+
+    monkeypatch.setattr(ResultArrays, "add", add)
+    st = small_study(w0=[6.0, 7.0, 8.0, 9.0], wr=[0.5, 1.0])
+    out = tmp_path / "s.zarr"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(st, out, runner=FAKE, workers=1, batch_size=1, progress=False)
+    monkeypatch.undo()
+    ds = open_store(out)
+    assert int((ds.status == "ok").sum()) == len(list((journal_path(out) / "cases").glob("*.json")))
+    assert int((ds.status == "ok").sum()) >= 6  # the half-entered record is whole in the store
+    assert _same(ds, _rebuilt(out, tmp_path / "rebuilt"))
+    # and the sweep resumes from there
+    assert run_sweep(st, out, runner=FAKE, workers=1, progress=False).n_skipped >= 6

@@ -389,7 +389,6 @@ class ResultArrays:
         flat = self.first.get(cid)
         if flat is None:
             return
-        self._added[flat] = True
         self._status[flat] = rec.get("status", STATUS_FAILED)
         self._message[flat] = rec.get("message", "")
         self._wall[flat] = rec.get("wall_time", np.nan)
@@ -409,6 +408,8 @@ class ResultArrays:
             seen = self._unit_tables.get(key)
             if seen is None or seen[0] < flat:
                 self._unit_tables[key] = (flat, units)
+        # last: a record entered only in part (Ctrl-C midway) is read again by fill()
+        self._added[flat] = True
 
     def fill(self, journal: Journal) -> None:
         """:meth:`add` the journal's record of every placed case not added yet."""
