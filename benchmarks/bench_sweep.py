@@ -13,7 +13,12 @@ Measured in the same run:
 * **engine, 1 worker** and **engine, 2 workers** — ``run_sweep`` on the local process
   pool into a fresh store, journal writes and consolidation included (xarray and zarr
   are imported before any timed run: a one-off ~1.5 s that a first sweep pays);
-* ratios: engine(1) / serial (engine overhead), engine(2) / engine(1) (scaling);
+* **bare, 2 processes** — the same cases split over two forked processes (every other
+  case to each) with no engine at all: what two processes give on this machine, the
+  ceiling of the engine's scaling (on a VM whose two vCPUs do not both get a whole core
+  the shortfall shows as *steal* time, reported per run from ``/proc/stat``);
+* ratios: engine(1) / serial (engine overhead), engine(2) / engine(1) (scaling),
+  serial / bare(2) (the machine's ceiling) and bare(2) / engine(2) (the engine's share);
 * the same overhead in CPU time (this process and its finished workers, ``getrusage``),
   which other jobs on a shared machine do not inflate as they do wall time (scaling, a
   wall-time figure, needs a quiet machine);
@@ -116,22 +121,60 @@ def _cpu() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
 
 
+def _steal() -> float:
+    """CPU seconds the hypervisor has taken from this machine's CPUs since boot (the
+    ``steal`` column of ``/proc/stat``; 0 where there is none)."""
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+def _run_share(cases: list, k: int, n: int) -> None:
+    for _, spec in cases[k::n]:
+        shipped.run_case(spec)
+
+
+def _bare_processes(cases: list, n: int) -> float:
+    """Wall time (s) of the cases split over ``n`` forked processes (every n-th case to
+    each), with no engine: no journal, no results sent back, no consolidation."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    t0 = time.perf_counter()
+    procs = [ctx.Process(target=_run_share, args=(cases, k, n)) for k in range(n)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join()
+    return time.perf_counter() - t0
+
+
 def _one_repetition(study: Study, cases: list, order: tuple[str, ...]) -> dict[str, float]:
-    """The serial loop and the engine on 1 and 2 workers, in ``order``; times and ratios."""
+    """The serial loop, two bare processes and the engine on 1 and 2 workers, in
+    ``order``; times and ratios."""
     out: dict[str, float] = {"load_average_1min": os.getloadavg()[0]}
     for what in order:
+        st0 = _steal()
         if what == "serial":
             t0, c0 = time.perf_counter(), _cpu()
             statuses = [shipped.run_case(spec)["status"] for _, spec in cases]
             out["serial_s"] = time.perf_counter() - t0
             out["serial_cpu_s"] = _cpu() - c0
             out["failed"] = sum(s != "ok" for s in statuses)
+            out["serial_steal_s"] = _steal() - st0
+            continue
+        if what == "bare2":
+            out["bare_2proc_s"] = _bare_processes(cases, 2)
+            out["bare_2proc_steal_s"] = _steal() - st0
             continue
         workers = int(what)
         with tempfile.TemporaryDirectory() as d:
             c0 = _cpu()
             s = run_sweep(study, Path(d) / "b.zarr", workers=workers, progress=False)
             out[f"engine_{workers}w_cpu_s"] = _cpu() - c0  # the workers have exited
+            out[f"engine_{workers}w_steal_s"] = _steal() - st0
         out[f"engine_{workers}w_s"] = s.wall_time
         out[f"engine_{workers}w_cases_per_s"] = s.n_run / s.wall_time
     out["serial_cases_per_s"] = len(cases) / out["serial_s"]
@@ -139,6 +182,10 @@ def _one_repetition(study: Study, cases: list, order: tuple[str, ...]) -> dict[s
     out["engine_overhead_cpu_ratio_1w_vs_serial"] = out["engine_1w_cpu_s"] / out["serial_cpu_s"]
     out["engine_overhead_cpu_ratio_2w_vs_serial"] = out["engine_2w_cpu_s"] / out["serial_cpu_s"]
     out["scaling_2w_vs_1w"] = out["engine_2w_cases_per_s"] / out["engine_1w_cases_per_s"]
+    # what two processes give on this machine without any engine (a VM whose two vCPUs
+    # do not both get a whole core shows it as steal), and the engine's share of that
+    out["bare_scaling_2proc_vs_serial"] = out["serial_s"] / out["bare_2proc_s"]
+    out["engine_2w_vs_bare_2proc"] = out["bare_2proc_s"] / out["engine_2w_s"]
     return out
 
 
@@ -157,7 +204,7 @@ def main() -> None:
     cases = list(unique_cases(study))
     shipped.warmup([cases[0][1]])  # the kernels of this plant, loaded before any timing
     _null_sweep_seconds(study)  # imports xarray/zarr once, so no timed run pays for it
-    orders = (("serial", "1", "2"), ("2", "1", "serial"))
+    orders = (("serial", "1", "2", "bare2"), ("bare2", "2", "1", "serial"))
     runs = [_one_repetition(study, cases, orders[k % 2]) for k in range(max(1, args.repeat))]
     out: dict[str, object] = {
         "cases": len(cases),

@@ -89,7 +89,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--scheduler", metavar="ADDRESS", help="Dask scheduler address (tcp://host:port)"
     )
     r.add_argument("--workers", type=count(1), help="local worker processes (default: all cores)")
-    r.add_argument("--batch-size", type=count(1), help="cases per task (default: automatic)")
+    r.add_argument(
+        "--batch-size",
+        type=count(1),
+        help="cases per task (default: up to 16, shrinking to 1 at the end)",
+    )
     r.add_argument(
         "--max-cases",
         type=count(1),
