@@ -167,3 +167,27 @@ def test_consolidation_reads_each_record_once(swept, monkeypatch) -> None:
         again = consolidate(_study(), out, j)
         assert sorted(reads) == sorted(p.name[:-5] for p in journal.cases.glob("*.json"))
         np.testing.assert_array_equal(again["ssi"].values, ds["ssi"].values)
+
+
+def test_the_store_is_written_as_zarr_writes_it_byte_for_byte(swept, tmp_path) -> None:
+    # consolidation encodes the store in memory and writes its files itself; they must be
+    # the files xarray/zarr write to a directory, every name and every byte
+    from drillctl.sweep.store import _ZARR_OPTIONS, _to_zarr, build_dataset
+
+    _, journal, stored = swept
+    ds = build_dataset(_study(), journal)  # what consolidation writes
+    ds.attrs["all_chunks_written"] = 1
+    ds.to_zarr(tmp_path / "a.zarr", **_ZARR_OPTIONS)
+    _to_zarr(ds, tmp_path / "b.zarr")
+
+    def files(root):
+        return {
+            p.relative_to(root).as_posix(): p.read_bytes() for p in root.rglob("*") if p.is_file()
+        }
+
+    a, b = files(tmp_path / "a.zarr"), files(tmp_path / "b.zarr")
+    assert len(a) > 20 and sorted(a) == sorted(b)
+    assert all(a[k] == b[k] for k in a)
+    again = open_store(tmp_path / "b.zarr")
+    again.attrs["created"] = stored.attrs["created"]
+    assert again.identical(stored)

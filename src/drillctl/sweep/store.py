@@ -516,6 +516,38 @@ def build_dataset(study: Study, journal: Journal, arrays: ResultArrays | None = 
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
+_ZARR_OPTIONS: dict[str, Any] = {
+    "mode": "w",
+    "zarr_format": 2,
+    "consolidated": True,
+    "write_empty_chunks": True,
+}
+
+
+def _to_zarr(ds: xr.Dataset, path: Path) -> None:
+    """``ds.to_zarr(path)`` into a new directory, the same files byte for byte, in a
+    third of the time: the store is encoded into memory and its ~90 small files are then
+    written in one go (zarr's ``LocalStore`` writes each through a thread hop and a
+    temporary file of its own, which cost twice the encoding; the whole directory is
+    swapped in by rename anyway)."""
+    import zarr
+
+    if int(zarr.__version__.split(".")[0]) < 3:  # pragma: no cover - zarr 2's stores differ
+        ds.to_zarr(path, **_ZARR_OPTIONS)
+        return
+    files: dict[str, Any] = {}
+    ds.to_zarr(zarr.storage.MemoryStore(files), **_ZARR_OPTIONS)
+    path.mkdir(parents=True)
+    made = {path}
+    for key, buf in files.items():
+        target = path.joinpath(*key.split("/"))
+        if target.parent not in made:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            made.add(target.parent)
+        with open(target, "wb") as fh:
+            fh.write(buf.as_buffer_like())
+
+
 def consolidate(
     study: Study,
     out: str | Path,
@@ -536,7 +568,7 @@ def consolidate(
     tmp = out.with_name(f"{out.name}.tmp-{os.getpid()}")
     # every chunk, even one of NaN only, so that a missing chunk means damage (_damage)
     ds.attrs["all_chunks_written"] = 1
-    ds.to_zarr(tmp, mode="w", zarr_format=2, consolidated=True, write_empty_chunks=True)
+    _to_zarr(ds, tmp)
     old = out.with_name(f"{out.name}.old-{os.getpid()}")
     if out.exists():
         os.replace(out, old)
