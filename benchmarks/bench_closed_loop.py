@@ -5,7 +5,8 @@ Run as a script (nothing is asserted)::
     python benchmarks/bench_closed_loop.py [--t-end 100] [--repeat 7] [--ensemble 8]
 
 Each case is ω0 = 9 rad/s from rest, default drive, 10-ms sampling (the compiled loop of
-each linear law, ``drillctl._hybrid.run_linear_law``), and the open-loop run of the same
+each linear law, ``drillctl._hybrid.run_linear_law``, and the MPC's compiled
+QP law, ``run_mpc_law``), and the open-loop run of the same
 scenario (prescribed table) as the baseline, all in this process.  Printed per case:
 right-hand-side evaluations per sample, accepted steps per sample, events, and the
 best of ``--repeat`` runs (cases interleaved) of the whole ``drillctl.simulate`` call
@@ -34,7 +35,7 @@ from drillctl.parameters import DrillstringParameters, DriveParameters
 from drillctl.scenario import Scenario, initial_state
 from drillctl.simulate import simulate
 
-CONTROLLERS = ("pi", "stiff-pi", "softspeed", "torque-feedback", "lqr")
+CONTROLLERS = ("pi", "stiff-pi", "softspeed", "torque-feedback", "lqr", "mpc")
 
 
 def main() -> None:
