@@ -43,40 +43,6 @@ def measure(value, bias, noise, quant):  # pragma: no cover - compiled
     return v
 
 
-@njit(**INTERNAL)
-def measure_sample(k, y, p, i_top, bias, noise, quant, delay, meas_hist, w, j):  # pragma: no cover
-    """Measure sample ``k`` and hand the controller its delayed measurements.
-
-    Stores the measured surface torque k_T (φ_d − ψ_1) (``i_top``: the index of ψ_1, φ
-    for the lumped string) and drive speed in ``meas_hist[k]``, and writes those of
-    sample ``k − delay`` (the first sample's before it) to ``w[j]``, ``w[j + 1]``.
-    """
-    meas_hist[k, 0] = measure(p[P_KT] * (y[6] - y[i_top]), bias[0], noise[k, 0], quant[0])
-    meas_hist[k, 1] = measure(y[7], bias[1], noise[k, 1], quant[1])
-    kd = max(k - delay, 0)
-    w[j] = meas_hist[kd, 0]
-    w[j + 1] = meas_hist[kd, 1]
-
-
-@njit(**INTERNAL)
-def hold_torque(
-    u, y, f, ws, wi, p, opt, atol, rtolv, out_t, out_y, out_mode, out_u, ev, t_next,
-    K, Fd, y_new, y_old, ytmp, dy, before, gsub, pipe, bit, out_bit,
-):  # pragma: no cover - compiled  # fmt: skip
-    """Hold the motor torque ``u`` until ``t_next``: the held-torque segment of a
-    sample, as :func:`~drillctl._hybrid.loop.advance` runs it (the step's derivative is
-    invalidated only when the torque changes).  Returns the event log."""
-    if ws[WS_U] != u:
-        ws[WS_U] = u
-        wi[WI_FVALID] = 0
-    while not integrate(
-        y, f, ws, wi, p, opt, atol, rtolv, out_t, out_y, out_mode, out_u, ev, t_next,
-        K, Fd, y_new, y_old, ytmp, dy, before, gsub, pipe, bit, out_bit,
-    ):  # fmt: skip
-        ev = grow_event_log(ev, wi[WI_NEV])
-    return ev
-
-
 @njit(nogil=True, **JIT)
 def run_linear_law(
     y,
@@ -128,10 +94,16 @@ def run_linear_law(
     n = t_samples.shape[0]
     u_prev = ws[WS_U]
     K, Fd, y_new, y_old, ytmp, dy, before, gsub = new_scratch(y.shape[0])  # once for all
+    kT = p[P_KT]
     i_top = 4 if pipe is None else 8  # the node below the top element: φ, or ψ_1
     for k in range(n - 1):
-        w[0] = reference_speed(t_samples[k], p)
-        measure_sample(k, y, p, i_top, bias, noise, quant, delay, meas_hist, w, 1)
+        tk = t_samples[k]
+        meas_hist[k, 0] = measure(kT * (y[6] - y[i_top]), bias[0], noise[k, 0], quant[0])
+        meas_hist[k, 1] = measure(y[7], bias[1], noise[k, 1], quant[1])
+        kd = max(k - delay, 0)
+        w[0] = reference_speed(tk, p)
+        w[1] = meas_hist[kd, 0]
+        w[2] = meas_hist[kd, 1]
         w[3] = y[5]
         w[4] = y[6] - y[4]
         vz = 0.0
@@ -155,10 +127,15 @@ def run_linear_law(
             z[i] = zn[i]
         u_prev = uu
         u_log[k] = uu
-        ev = hold_torque(
-            uu, y, f, ws, wi, p, opt, atol, rtolv, out_t, out_y, out_mode, out_u, ev,
+        if ws[WS_U] != uu:
+            ws[WS_U] = uu
+            wi[WI_FVALID] = 0
+        # the held-torque segment, as loop.advance runs it
+        while not integrate(
+            y, f, ws, wi, p, opt, atol, rtolv, out_t, out_y, out_mode, out_u, ev,
             t_samples[k + 1], K, Fd, y_new, y_old, ytmp, dy, before, gsub, pipe, bit, out_bit,
-        )  # fmt: skip
+        ):  # fmt: skip
+            ev = grow_event_log(ev, wi[WI_NEV])
         if wi[WI_STATUS] != ST_RUNNING:
             break
     return ev

@@ -29,10 +29,12 @@ import numpy as np
 from numba import njit
 
 from ..codes import ST_RUNNING
+from ..dynamics import P_KT
+from .handlers import grow_event_log
 from .jit import INTERNAL, JIT, LEAF
-from .layout import WI_STATUS
-from .linear_law import hold_torque, measure_sample, reference_speed
-from .loop import new_scratch
+from .layout import WI_FVALID, WI_NEV, WI_STATUS, WS_U
+from .linear_law import measure, reference_speed
+from .loop import integrate, new_scratch
 from .qp import QP_OPTIMAL, _solve, qp_scratch
 
 
@@ -183,19 +185,30 @@ def run_mpc_law(
     w = np.empty(4)
     n = t_samples.shape[0]
     K, Fd, y_new, y_old, ytmp, dy, before, gsub = new_scratch(y.shape[0])  # once for all
+    kT = p[P_KT]
     i_top = 4 if pipe is None else 8  # the node below the top element: φ, or ψ_1
     for k in range(n - 1):
-        measure_sample(k, y, p, i_top, bias, noise, quant, delay, meas_hist, w, 0)
+        tk = t_samples[k]
+        meas_hist[k, 0] = measure(kT * (y[6] - y[i_top]), bias[0], noise[k, 0], quant[0])
+        meas_hist[k, 1] = measure(y[7], bias[1], noise[k, 1], quant[1])
+        kd = max(k - delay, 0)
+        w[0] = meas_hist[kd, 0]
+        w[1] = meas_hist[kd, 1]
         w[2] = y[5]
         w[3] = y[6] - y[4]
-        uu, status, it = mpc_sample(law, z, U, sc, w, reference_speed(t_samples[k], p), work)
+        uu, status, it = mpc_sample(law, z, U, sc, w, reference_speed(tk, p), work)
         u_log[k] = uu
         status_log[k] = status
         iter_log[k] = it
-        ev = hold_torque(
-            uu, y, f, ws, wi, p, opt, atol, rtolv, out_t, out_y, out_mode, out_u, ev,
+        if ws[WS_U] != uu:
+            ws[WS_U] = uu
+            wi[WI_FVALID] = 0
+        # the held-torque segment, as loop.advance runs it
+        while not integrate(
+            y, f, ws, wi, p, opt, atol, rtolv, out_t, out_y, out_mode, out_u, ev,
             t_samples[k + 1], K, Fd, y_new, y_old, ytmp, dy, before, gsub, pipe, bit, out_bit,
-        )  # fmt: skip
+        ):  # fmt: skip
+            ev = grow_event_log(ev, wi[WI_NEV])
         if wi[WI_STATUS] != ST_RUNNING:
             break
     return ev
