@@ -218,21 +218,28 @@ def test_closed_loop_unconstrained_mpc_is_the_lqr_law() -> None:
     assert rec.inner.stats.n_failures == 0
 
 
-def test_closed_loop_commands_respect_both_limits() -> None:
-    """The same loop with tight limits (8 kN·m, 50 kN·m/s, from rest): every applied
-    command inside both limits (the first step counted from the initial command 0),
-    both limits active, every QP solved."""
+@pytest.mark.parametrize("solver", ["compiled", "daqp"])
+def test_closed_loop_commands_respect_both_limits(solver) -> None:
+    """The same loop with tight limits (8 kN·m, 50 kN·m/s, from rest), with the compiled QP
+    inside the kernel and with daqp in the Python loop: every applied command inside both
+    limits (the first step counted from the initial command 0; daqp to its 1e-9, the
+    compiled active set exactly), both limits active, every QP solved."""
     drive = dataclasses.replace(DRIVE, max_torque=8e3, max_torque_rate=50e3)
-    mpc = MPCController(PARAMS, drive)
+    mpc = MPCController(PARAMS, drive, MPCOptions(solver=solver))
     res = simulate(PARAMS, Scenario(table_speed=9.0, t_end=5.0), drive=drive, controller=mpc)
     assert res.status.success
     u = res.controller_log["motor_torque"][:-1]
     du = np.diff(np.concatenate([[0.0], u]))
-    tol = 1e-9 * drive.max_torque
-    assert np.max(np.abs(u)) <= drive.max_torque + tol
-    assert np.max(np.abs(du)) <= drive.max_torque_rate * mpc.sample_time + tol
+    step = drive.max_torque_rate * mpc.sample_time
+    if solver == "compiled":
+        assert np.max(np.abs(u)) <= drive.max_torque
+        assert np.max(np.abs(du)) <= step * (1 + 1e-12)
+    else:
+        tol = 1e-9 * drive.max_torque
+        assert np.max(np.abs(u)) <= drive.max_torque + tol
+        assert np.max(np.abs(du)) <= step + tol
     assert np.sum(np.abs(u) >= drive.max_torque - 1.0) > 10
-    assert np.sum(np.abs(du) >= drive.max_torque_rate * mpc.sample_time - 1.0) > 10
+    assert np.sum(np.abs(du) >= step - 1.0) > 10
     assert res.controller_stats["n_solves"] == len(u) and res.controller_stats["n_failures"] == 0
     # the motor torque of the output samples is the held command
     np.testing.assert_array_equal(res.motor_torque[1:-1], u[:-1])

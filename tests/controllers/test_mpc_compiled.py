@@ -4,7 +4,6 @@ rounding), its limits, and its fallback when the QP stops at the iteration limit
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
@@ -102,23 +101,6 @@ def test_compiled_mpc_run_agrees_with_the_daqp_run() -> None:
     du = np.diff(ua, prepend=0.0)
     assert np.sum(np.abs(du) >= DRIVE.max_torque_rate * ctl.sample_time - 1.0) > 5
     assert max(ctl.stats.iterations) > 5
-
-
-def test_compiled_loop_respects_both_limits() -> None:
-    """Tight limits (8 kN·m, 50 kN·m/s) from rest in the compiled loop: every command
-    inside both (the first counted from 0), both active, every QP solved."""
-    drive = dataclasses.replace(DRIVE, max_torque=8e3, max_torque_rate=50e3)
-    mpc = MPCController(PARAMS, drive)
-    res = simulate(PARAMS, Scenario(table_speed=9.0, t_end=5.0), drive=drive, controller=mpc)
-    assert res.status.success
-    u = res.controller_log["motor_torque"][:-1]
-    du = np.diff(np.concatenate([[0.0], u]))
-    assert np.max(np.abs(u)) <= drive.max_torque
-    assert np.max(np.abs(du)) <= drive.max_torque_rate * mpc.sample_time * (1 + 1e-12)
-    assert np.sum(np.abs(u) >= drive.max_torque - 1.0) > 10
-    assert np.sum(np.abs(du) >= drive.max_torque_rate * mpc.sample_time - 1.0) > 10
-    assert res.controller_stats["n_solves"] == len(u) and res.controller_stats["n_failures"] == 0
-    np.testing.assert_array_equal(res.motor_torque[1:-1], u[:-1])
 
 
 def test_iteration_limit_falls_back_to_the_clipped_lqr_law() -> None:
